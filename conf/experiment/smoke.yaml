@@ -1,0 +1,12 @@
+# @package _global_
+# Smoke profile: tiny synthetic data, 1 epoch at 128, every stage; the whole DAG in a few minutes for CI.
+defaults:
+  - override /data: synthetic
+  - override /synth: smoke
+  - override /train: smoke
+  - override /ablation: smoke
+
+profile: smoke                 # profile name, written into every metrics file and table header
+export:
+  latency_frames: 8            # fewer timed frames in CI
+  latency_warmup: 2            # fewer warm-up frames in CI

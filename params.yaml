@@ -1,0 +1,134 @@
+data:
+  source: synthetic
+  raw_dir: data/raw/synthetic
+  interim_dir: data/interim
+  splits:
+  - train
+  - val
+  skip_bad: false
+synth:
+  seed: 0
+  out_dir: data/raw/synthetic
+  width: 640
+  height: 360
+  frames: 30
+  train_sequences: 6
+  val_sequences: 2
+  targets:
+  - 8
+  - 14
+  clutter:
+  - 8
+  - 14
+  target_size:
+  - 6
+  - 60
+  speed:
+  - 0.3
+  - 8.0
+  jpeg_quality: 90
+  noise_sigma: 2.0
+  flicker: 0.04
+  jitter_px: 2.0
+masks:
+  out_dir: data/masks
+  intervals:
+    short: 1
+    long: 5
+  features: sift
+  max_features: 4000
+  ratio: 0.75
+  ransac_reproj_px: 3.0
+  min_inliers: 15
+  max_side: 1344
+  tau_s: 12
+  tau_l: 25
+  blur_ksize: 5
+  open_ksize: 3
+  close_ksize: 7
+  kernel_shape: ellipse
+  n_jobs: 2
+  backend: loky
+  dask_scheduler: null
+  online:
+    features: orb
+    max_features: 1500
+    window: 5
+model:
+  base: yolov8n
+  mga_hidden: 16
+  nc: 10
+train:
+  epochs: 15
+  batch: 8
+  imgsz: 320
+  optimizer: AdamW
+  lr0: 0.002
+  device: cpu
+  workers: 2
+  close_mosaic: 3
+  mosaic: 1.0
+  hsv_h: 0.015
+  hsv_s: 0.7
+  hsv_v: 0.4
+  fliplr: 0.5
+  patience: 0
+  out_dir: models
+ablation:
+  variants:
+    rgb:
+      arch: yolov8n
+      mask: dual
+      channels: 3
+      fusion: none
+      pad: channel_aware
+    short_mga:
+      arch: yolov8n
+      mask: short
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+    long_mga:
+      arch: yolov8n
+      mask: long
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+    dual_concat:
+      arch: yolov8n
+      mask: dual
+      channels: 4
+      fusion: concat
+      pad: channel_aware
+    dual_mga:
+      arch: yolov8n
+      mask: dual
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+    dual_mga_uniform_pad:
+      arch: yolov8n
+      mask: dual
+      channels: 4
+      fusion: mga
+      pad: uniform
+evaluate:
+  conf: 0.001
+  iou: 0.7
+  max_det: 1000
+  online_masks: true
+  metrics_dir: reports/metrics
+export:
+  variants:
+  - rgb
+  - dual_mga
+  out_dir: models/export
+  opset: 17
+  dynamic: false
+  parity_atol: 0.001
+  tensorrt_half: true
+  latency_frames: 40
+  latency_warmup: 5
+  latency_dir: reports/latency
+profile: demo
+seed: 0
