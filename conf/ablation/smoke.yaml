@@ -5,7 +5,7 @@
 #   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
 #   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
 #   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
-variants:
+variants:             # name -> variant; each name becomes train@<name> and evaluate@<name>
   rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # Table I/II baseline
   short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 2
   long_mga:             {arch: yolov8n, mask: long,  channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 3

@@ -7,6 +7,6 @@ defaults:
   - override /ablation: smoke
 
 profile: smoke                 # profile name, written into every metrics file and table header
-export:
+export:                        # export/latency settings shrunk for CI
   latency_frames: 8            # fewer timed frames in CI
   latency_warmup: 2            # fewer warm-up frames in CI

@@ -1,0 +1,89 @@
+"""params.yaml is the composition of conf/, and the loader refuses misspelt keys."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from omegaconf import OmegaConf
+
+from pipeline.compose import compose_params, main as compose_main
+from pipeline.config import ConfigError, load_params, variant
+
+from conftest import REPO, composed
+
+
+def test_committed_params_equal_fresh_composition():
+    assert (REPO / "params.yaml").read_text() == compose_params([]), (
+        "params.yaml is out of sync with conf/: run `python -m pipeline.compose`"
+    )
+
+
+def test_compose_check_flag(tmp_path):
+    out = tmp_path / "p.yaml"
+    assert compose_main(["--out", str(out), "experiment=smoke"]) == 0
+    assert compose_main(["--out", str(out), "--check", "experiment=smoke"]) == 0
+    assert compose_main(["--out", str(out), "--check"]) == 1  # demo differs from smoke
+
+
+@pytest.mark.parametrize("profile", ["demo", "smoke", "paper"])
+def test_profiles_compose(profile):
+    cfg = composed(f"experiment={profile}")
+    assert cfg.profile == profile
+    assert set(cfg.ablation.variants) >= {"rgb", "short_mga", "long_mga", "dual_concat", "dual_mga",
+                                         "dual_mga_uniform_pad"}
+    assert cfg.masks.tau_l > cfg.masks.tau_s  # Algorithm 1 requires tau_l > tau_s
+    assert cfg.masks.intervals.short == 1 and cfg.masks.intervals.long == 5
+
+
+def test_paper_profile_is_the_papers_schedule():
+    cfg = composed("experiment=paper")
+    assert (cfg.train.epochs, cfg.train.batch, cfg.train.imgsz) == (300, 8, 640)
+    assert cfg.data.source == "visdrone"
+    assert {"yolov8s", "yolo11n", "rtdetr_l"} <= set(cfg.ablation.variants)
+
+
+def test_every_conf_key_has_a_comment():
+    """Every key line in conf/ carries a one-line comment (nanoGPT style)."""
+    missing = []
+    for path in sorted((REPO / "conf").rglob("*.yaml")):
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            s = line.strip()
+            if not s or s.startswith("#") or s.startswith("- ") or s == "defaults:":
+                continue
+            if ":" in s and "#" not in s:
+                missing.append(f"{path.relative_to(REPO)}:{n}: {s}")
+    assert not missing, "keys without a comment:\n" + "\n".join(missing)
+
+
+def test_load_params_struct_mode(tmp_path):
+    p = tmp_path / "params.yaml"
+    p.write_text(compose_params(["experiment=smoke"]))
+    cfg = load_params(p, ["synth.seed=3", "masks.n_jobs=1"])
+    assert cfg.synth.seed == 3 and cfg.masks.n_jobs == 1
+    with pytest.raises(ConfigError, match="synth.sed"):
+        load_params(p, ["synth.sed=3"])
+    with pytest.raises(ConfigError, match="key=value"):
+        load_params(p, ["synth.seed"])
+    with pytest.raises(Exception, match="tau_x"):
+        _ = cfg.masks.tau_x  # struct mode: reading a misspelt key is an error naming it
+    with pytest.raises(ConfigError, match="no params file"):
+        load_params(tmp_path / "absent.yaml")
+
+
+def test_unknown_variant_names_the_configured_ones():
+    cfg = composed("experiment=smoke")
+    assert variant(cfg, "dual_mga").fusion == "mga"
+    with pytest.raises(ConfigError, match="dual_mga"):
+        variant(cfg, "dual_mgaa")
+
+
+def test_compose_cli_help():
+    out = subprocess.run([sys.executable, "-m", "pipeline.compose", "--help"], capture_output=True, text=True,
+                         cwd=REPO, check=True).stdout
+    assert "experiment=smoke" in out
+
+
+def test_dvc_hydra_composition_enabled():
+    text = (REPO / ".dvc" / "config").read_text()
+    assert "[hydra]" in text and "enabled = true" in text
