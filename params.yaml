@@ -6,6 +6,7 @@ data:
   - train
   - val
   skip_bad: false
+  n_jobs: 2
 synth:
   seed: 0
   out_dir: data/raw/synthetic
@@ -118,6 +119,8 @@ evaluate:
   max_det: 1000
   online_masks: true
   metrics_dir: reports/metrics
+  crosscheck_tol: 0.01
+  ignore_overlap: 0.5
 export:
   variants:
   - rgb

@@ -4,3 +4,4 @@ raw_dir: data/raw            # folder that holds VisDrone2019-VID-{train,val}/ (
 interim_dir: data/interim    # ingest output: per-split manifest.csv, YOLO labels, ignored regions, summary.json
 splits: [train, val]         # splits to ingest; each must exist as VisDrone2019-VID-<split>
 skip_bad: false              # true: record bad rows/frames in the summary and skip them instead of failing
+n_jobs: 2                    # threads that check/decode the frames (the JPEG decode releases the GIL)
