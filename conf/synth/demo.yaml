@@ -7,7 +7,7 @@ frames: 30                     # frames per sequence (numbered 1..frames, as in 
 train_sequences: 6             # sequences in the train split
 val_sequences: 2               # sequences in the val split
 targets: [8, 14]               # labelled moving targets per sequence (min, max)
-clutter: [8, 14]               # unlabelled static look-alikes per sequence (min, max)
+clutter: [8, 14]               # unlabelled static look-alikes per sequence (min, max); parked cars of the lot are extra
 target_size: [6, 60]           # target long side in pixels (min, max)
 speed: [0.3, 8.0]              # target speed in pixels per frame (min, max)
 jpeg_quality: 90               # JPEG quality of the written frames

@@ -7,7 +7,7 @@ frames: 12                     # frames per sequence (numbered 1..frames, as in 
 train_sequences: 2             # sequences in the train split
 val_sequences: 1               # sequences in the val split
 targets: [4, 6]                # labelled moving targets per sequence (min, max)
-clutter: [4, 6]                # unlabelled static look-alikes per sequence (min, max)
+clutter: [4, 6]                # unlabelled static look-alikes per sequence (min, max); parked cars of the lot are extra
 target_size: [6, 30]           # target long side in pixels (min, max)
 speed: [0.3, 8.0]              # target speed in pixels per frame (min, max)
 jpeg_quality: 90               # JPEG quality of the written frames
