@@ -13,4 +13,5 @@ hsv_s: 0.7                     # HSV saturation gain
 hsv_v: 0.4                     # HSV value gain
 fliplr: 0.5                    # horizontal flip probability
 patience: 0                    # early stopping patience (0 = off)
+plots: false                   # ultralytics plots (labels, batches, curves); off to save CPU time
 out_dir: models                # run directories: <out_dir>/<variant>/

@@ -1,0 +1,323 @@
+"""Stage ``pack@<kind>``: frame + motion mask -> one 4-channel PNG (B, G, R, M) per frame, YOLO labels, dataset yaml.
+
+    python -m pipeline.pack --kind dual [key=value ...]
+
+Inputs (docs/contracts.md): ``<data.interim_dir>/<split>/manifest.csv`` and ``labels/<seq>/<frame:07d>.txt`` from
+ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks. Output ``data/packed/<kind>/``:
+``images/<split>/<seq>_<frame:07d>.png``, ``labels/<split>/<seq>_<frame:07d>.txt`` and ``dataset.yaml`` with
+``channels: 4`` and ``pad_fill: [114, 114, 114, 0]``. The RGB baseline reads the same PNGs with ``channels: 3``
+(OpenCV drops the 4th channel), so there is one packed copy per mask kind, not per variant.
+
+Resizing: the long side becomes ``train.imgsz`` (disk stays bounded, and ultralytics then loads the file without
+resizing it again). Downscaling uses ``INTER_AREA`` for all four channels: for the mask this keeps a small mover as
+a fractional blob (e.g. a 2-pixel target at VisDrone's 2.1x reduction) where nearest-neighbour would drop or keep it
+by aliasing luck; the mask is then no longer strictly binary at blob edges, which matches what the MGA sees anyway
+(it resizes M bilinearly to each feature map). Upscaling uses ``INTER_LINEAR``, what ultralytics' loader would do.
+
+Idempotent and resumable: every file is written atomically; a state file outside the DVC output
+(``data/packed/.pack-state/<kind>.json``) records the pack parameters and each output's source signature (size and
+mtime of frame, mask and label), so an unchanged file is skipped and a killed run continues where it stopped. The
+state lives outside ``data/packed/<kind>/`` so that the output's content (and DVC hash) depends only on the data.
+Stale outputs (frames no longer in a manifest) are pruned.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import shutil
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from pipeline.config import ConfigError, DataError, run_stage
+from pipeline.io import atomic_imwrite, atomic_write_bytes, atomic_write_json, atomic_write_text, clean_stale_tmp
+
+log = logging.getLogger("pipeline.pack")
+
+PACKED_DIR = Path("data/packed")  # contract: data/packed/<kind>/ (relative to the repository root)
+KINDS = ("short", "long", "dual")
+PAD_FILL = [114, 114, 114, 0]  # channel-aware padding (paper Sec. IV-A): grey colour, "no motion" mask
+STATE_DIRNAME = ".pack-state"
+PACK_VERSION = 1  # bump when the packing itself changes, so every file is rewritten
+PNG_PARAMS = [1, 3]  # cv2.IMWRITE_PNG_COMPRESSION = 1, level 3: fast; PNG is lossless at any level
+CHECKPOINT_EVERY = 256  # files between state-file updates (bounds the work a kill can lose)
+MASKS_HINT = "run `dvc repro masks` (or `python -m pipeline.masks`) to (re)make the masks"
+INGEST_HINT = "run `dvc repro ingest` (or `python -m pipeline.ingest`)"
+
+
+@dataclass(frozen=True)
+class Item:
+    """One frame to pack: its sources and its output stem."""
+
+    split: str
+    sequence: str
+    frame: int
+    image: Path
+    label: Path
+    mask: Path
+    width: int
+    height: int
+
+    @property
+    def stem(self) -> str:
+        return f"{self.sequence}_{self.frame:07d}"
+
+
+def target_size(width: int, height: int, imgsz: int) -> tuple[int, int]:
+    """(w, h) with the long side = ``imgsz`` and the aspect ratio kept (each side at least 1 pixel)."""
+    r = imgsz / max(width, height)
+    return max(1, round(width * r)), max(1, round(height * r))
+
+
+def pack_arrays(frame: np.ndarray, mask: np.ndarray, imgsz: int) -> np.ndarray:
+    """(H, W, 3) BGR frame + (H, W) uint8 mask -> (h, w, 4) uint8 B, G, R, M with the long side resized to ``imgsz``."""
+    import cv2
+
+    stacked = np.dstack([frame, mask])
+    h, w = stacked.shape[:2]
+    size = target_size(w, h, imgsz)
+    if size != (w, h):
+        interp = cv2.INTER_AREA if max(size) < max(w, h) else cv2.INTER_LINEAR
+        stacked = cv2.resize(stacked, size, interpolation=interp)
+    return np.ascontiguousarray(stacked)
+
+
+def _signature(*paths: Path) -> list[list[int]]:
+    """(size, mtime_ns) of each source: changes when a source is rewritten, without reading it."""
+    out = []
+    for p in paths:
+        st = p.stat()
+        out.append([st.st_size, st.st_mtime_ns])
+    return out
+
+
+def _resolve(path: str, root: Path) -> Path:
+    p = Path(path)
+    return p if p.is_absolute() else root / p
+
+
+def read_manifest(cfg: DictConfig, split: str, kind: str, root: Path = Path(".")) -> list[Item]:
+    """The frames of ``split`` with their label and ``kind`` mask paths; a missing manifest is a DataError."""
+    interim = _resolve(cfg.data.interim_dir, root)
+    masks = _resolve(cfg.masks.out_dir, root) / kind / split
+    manifest = interim / split / "manifest.csv"
+    if not manifest.is_file():
+        raise DataError(f"{manifest}: no frame manifest for split {split!r}; {INGEST_HINT}")
+    items = []
+    with manifest.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        need = {"sequence", "frame", "image", "width", "height"}
+        if not need <= set(reader.fieldnames or ()):
+            raise DataError(f"{manifest}: header {reader.fieldnames} lacks {sorted(need - set(reader.fieldnames or ()))}")
+        for line, row in enumerate(reader, start=2):
+            try:
+                seq, frame = row["sequence"], int(row["frame"])
+                width, height = int(row["width"]), int(row["height"])
+            except (TypeError, ValueError) as exc:
+                raise DataError(f"{manifest}:{line}: bad row {row} ({exc}); {INGEST_HINT}") from exc
+            items.append(
+                Item(
+                    split=split,
+                    sequence=seq,
+                    frame=frame,
+                    image=_resolve(row["image"], root),
+                    label=interim / split / "labels" / seq / f"{frame:07d}.txt",
+                    mask=masks / seq / f"{frame:07d}.png",
+                    width=width,
+                    height=height,
+                )
+            )
+    return items
+
+
+def _load_mask(item: Item) -> np.ndarray:
+    """The item's mask, checked: present, decodable, single channel uint8 at frame size, values 0/255."""
+    import cv2
+
+    if not item.mask.is_file():
+        raise DataError(f"{item.mask}: motion mask missing for {item.sequence} frame {item.frame}; {MASKS_HINT}")
+    mask = cv2.imread(str(item.mask), cv2.IMREAD_UNCHANGED)
+    if mask is None:
+        raise DataError(f"{item.mask}: unreadable or corrupt PNG; delete it and {MASKS_HINT}")
+    if mask.ndim != 2 or mask.dtype != np.uint8:
+        raise DataError(
+            f"{item.mask}: expected a single-channel uint8 mask, got shape {mask.shape} {mask.dtype}; {MASKS_HINT}"
+        )
+    if mask.shape != (item.height, item.width):
+        raise DataError(
+            f"{item.mask}: mask is {mask.shape[1]}x{mask.shape[0]} but the frame is {item.width}x{item.height}; "
+            f"{MASKS_HINT}"
+        )
+    if np.count_nonzero((mask != 0) & (mask != 255)):
+        raise DataError(f"{item.mask}: mask has values other than 0 and 255; {MASKS_HINT}")
+    return mask
+
+
+def _pack_one(item: Item, out: Path, imgsz: int) -> None:
+    """Write the packed PNG and the label copy of one frame (both atomically)."""
+    import cv2
+
+    if not item.image.is_file():
+        raise DataError(f"{item.image}: frame listed in the manifest is missing; {INGEST_HINT}")
+    if not item.label.is_file():
+        raise DataError(f"{item.label}: label file missing for {item.sequence} frame {item.frame}; {INGEST_HINT}")
+    mask = _load_mask(item)
+    frame = cv2.imread(str(item.image), cv2.IMREAD_COLOR)
+    if frame is None:
+        raise DataError(f"{item.image}: unreadable or corrupt frame; {INGEST_HINT}")
+    if frame.shape[:2] != mask.shape:
+        raise DataError(
+            f"{item.image}: frame is {frame.shape[1]}x{frame.shape[0]}, manifest says {item.width}x{item.height}; "
+            f"{INGEST_HINT}"
+        )
+    atomic_imwrite(out / "images" / item.split / f"{item.stem}.png", pack_arrays(frame, mask, imgsz), PNG_PARAMS)
+    atomic_write_bytes(out / "labels" / item.split / f"{item.stem}.txt", item.label.read_bytes())
+
+
+def dataset_yaml(splits: Iterable[str], names: Sequence[str], channels: int = 4, pad_fill: Sequence[int] = PAD_FILL) -> str:
+    """The dataset yaml text of a packed folder.
+
+    No ``path`` key on purpose: ultralytics resolves a relative ``path`` against the current directory (then its
+    datasets dir), but without one it uses the yaml's own folder, so the split paths below work from any CWD and the
+    file stays valid when the folder is moved or restored from the DVC cache elsewhere.
+    """
+    doc: dict[str, Any] = {s: f"images/{s}" for s in splits}
+    doc.update({"names": list(names), "channels": int(channels), "pad_fill": [int(v) for v in pad_fill]})
+    header = (
+        "# Packed by pipeline.pack: 4-channel PNGs (B, G, R, motion mask). Paths are relative to this file.\n"
+        "# channels: 3 reads the same files as colour only (the RGB baseline).\n"
+    )
+    return header + OmegaConf.to_yaml(OmegaConf.create(doc))
+
+
+def _prune(out: Path, keep: set[Path]) -> int:
+    """Remove files under ``images/`` and ``labels/`` that are not in ``keep`` (stale frames, old splits, caches)."""
+    n = 0
+    for sub in ("images", "labels"):
+        base = out / sub
+        if not base.exists():
+            continue
+        for p in sorted(base.rglob("*"), reverse=True):
+            if p.is_file() and p not in keep:
+                p.unlink()
+                n += 1
+            elif p.is_dir() and not any(p.iterdir()):
+                p.rmdir()
+    for p in out.iterdir():  # anything else at the top (e.g. an ultralytics *.cache) is not ours
+        if p.name not in ("images", "labels", "dataset.yaml"):
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+            n += 1
+    return n
+
+
+def pack(cfg: DictConfig, kind: str, out_root: str | Path = PACKED_DIR, root: str | Path = ".") -> Path:
+    """Pack every split of ``cfg.data.splits`` for mask ``kind``; returns the output folder ``<out_root>/<kind>``.
+
+    Args:
+        cfg: the params (reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz).
+        kind: short | long | dual.
+        out_root: parent of the per-kind output folders (default ``data/packed``).
+        root: what relative paths in params and manifests are relative to (the repository root).
+    """
+    from pipeline.ingest import VISDRONE_NAMES
+
+    if kind not in KINDS:
+        raise ConfigError(f"--kind {kind!r}: expected one of {list(KINDS)}")
+    root = Path(root)
+    out_root = _resolve(str(out_root), root)
+    out = out_root / kind
+    imgsz = int(cfg.train.imgsz)
+    n_jobs = max(1, int(OmegaConf.select(cfg, "data.n_jobs", default=1) or 1))
+    splits = list(cfg.data.splits)
+    if "train" not in splits or "val" not in splits:
+        raise ConfigError(f"data.splits {splits}: packing needs a train and a val split")
+    params = {"version": PACK_VERSION, "kind": kind, "imgsz": imgsz, "png": PNG_PARAMS}
+
+    out.mkdir(parents=True, exist_ok=True)
+    n_tmp = clean_stale_tmp(out)
+    if n_tmp:
+        log.info("removed %d temporary files of a killed run under %s", n_tmp, out)
+    state_file = out_root / STATE_DIRNAME / f"{kind}.json"
+    old: dict[str, Any] = {}
+    if state_file.is_file():
+        try:
+            old = json.loads(state_file.read_text())
+        except ValueError:
+            log.warning("%s: unreadable pack state, repacking everything", state_file)
+    done: dict[str, Any] = old.get("files", {}) if old.get("params") == params else {}
+    if old and not done:
+        log.info("pack parameters changed (%s -> %s): repacking every frame", old.get("params"), params)
+    # The yaml is written last: while it is missing the folder is visibly incomplete.
+    (out / "dataset.yaml").unlink(missing_ok=True)
+
+    items = [it for split in splits for it in read_manifest(cfg, split, kind, root)]
+    if not items:
+        raise DataError(f"no frames in the manifests of {splits} under {cfg.data.interim_dir}; {INGEST_HINT}")
+    state: dict[str, Any] = {"params": params, "files": {}}
+    todo = []
+    for it in items:
+        key = f"{it.split}/{it.stem}"
+        try:
+            sig = _signature(it.image, it.mask, it.label)
+        except FileNotFoundError:
+            sig = None  # _pack_one raises the precise error
+        outs = (out / "images" / it.split / f"{it.stem}.png", out / "labels" / it.split / f"{it.stem}.txt")
+        if sig is not None and done.get(key) == sig and all(p.is_file() for p in outs):
+            state["files"][key] = sig
+        else:
+            todo.append((it, key, sig))
+    log.info("pack@%s: %d frames, %d up to date, %d to write (imgsz %d, %d threads)", kind, len(items),
+             len(items) - len(todo), len(todo), imgsz, n_jobs)
+
+    def work(job: tuple[Item, str, Any]) -> tuple[str, Any]:
+        it, key, _ = job
+        _pack_one(it, out, imgsz)
+        return key, _signature(it.image, it.mask, it.label)
+
+    # Threads: OpenCV's decode/resize/encode release the GIL, so they overlap without process start-up costs.
+    pool = ThreadPoolExecutor(max_workers=n_jobs)
+    try:
+        with tqdm(total=len(todo), desc=f"pack@{kind}", unit="frame") as bar:
+            for i, (key, sig) in enumerate(pool.map(work, todo), start=1):
+                state["files"][key] = sig
+                bar.update()
+                if i % CHECKPOINT_EVERY == 0:
+                    atomic_write_json(state_file, state)
+    finally:
+        # On the first bad file: drop the queued frames at once, and keep what was written for the next run.
+        pool.shutdown(wait=True, cancel_futures=True)
+        atomic_write_json(state_file, state)
+
+    keep = {out / sub / it.split / f"{it.stem}{ext}" for it in items for sub, ext in (("images", ".png"), ("labels", ".txt"))}
+    n_pruned = _prune(out, keep)
+    if n_pruned:
+        log.info("pruned %d stale files under %s", n_pruned, out)
+    atomic_write_text(out / "dataset.yaml", dataset_yaml(splits, VISDRONE_NAMES))
+    log.info("pack@%s: wrote %s", kind, out / "dataset.yaml")
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m pipeline.pack --kind {short,long,dual} [key=value ...]``."""
+
+    def extra(parser: Any) -> None:
+        parser.add_argument("--kind", required=True, choices=KINDS, help="which motion mask to pack")
+
+    return run_stage(
+        "pipeline.pack",
+        "Frames + motion masks -> 4-channel PNGs (B,G,R,M), YOLO labels and dataset.yaml in data/packed/<kind>/. "
+        "Reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz.",
+        lambda cfg, kind: pack(cfg, kind),
+        argv,
+        extra,
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,234 @@
+"""Stage ``train@<variant>``: train one ablation variant from scratch with ultralytics.
+
+    python -m pipeline.train --variant dual_mga [key=value ...]
+
+Reads ``seed``, ``train.*``, ``model.*`` and ``ablation.variants.<variant>``; reads the packed dataset of the variant's
+mask (``data/packed/<mask>/dataset.yaml``). Writes the run directory ``<train.out_dir>/<variant>/``:
+``weights/best.pt``, ``weights/last.pt``, ``results.csv``, ``args.yaml`` (ultralytics), ``data.yaml`` (the dataset
+yaml of this run: ``channels`` 3 or 4 and the variant's ``pad_fill``) and ``variant.yaml`` (the resolved variant,
+training, model and data settings; what decides whether an interrupted run may be resumed).
+
+Resume: when ``weights/last.pt`` is from an unfinished run whose ``variant.yaml`` equals the current one, training
+continues from it (ultralytics ``resume``); when the configuration changed, the run starts over (logged). A finished
+run with an unchanged configuration is kept as is (DVC decides whether the stage runs at all). For resume to work under
+``dvc repro`` the run directory must be a ``persist: true`` output, else DVC deletes it before the stage starts.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.io import atomic_write_text
+
+log = logging.getLogger("pipeline.train")
+
+PACKED_DIR = Path("data/packed")  # same contract as pipeline.pack.PACKED_DIR (not imported: pack is light, this is not)
+RECORD_VERSION = 1  # bump when the meaning of a run changes, so old unfinished runs are not resumed
+# train.* keys passed to ultralytics unchanged (the rest of train.* is ours: out_dir).
+TRAIN_KEYS = (
+    "epochs", "batch", "imgsz", "optimizer", "lr0", "device", "workers", "close_mosaic", "mosaic",
+    "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience", "plots",
+)
+
+
+def dataset_fingerprint(root: Path) -> str:
+    """A cheap fingerprint of a packed dataset: its yaml text and every image/label file's relative name and size.
+
+    Used only to refuse resuming a run on data that changed; sizes (not mtimes) so that a DVC checkout of the same
+    data does not count as a change.
+    """
+    h = hashlib.sha256((root / "dataset.yaml").read_bytes())
+    for sub in ("images", "labels"):
+        for p in sorted((root / sub).rglob("*")):
+            if p.is_file():
+                h.update(f"{p.relative_to(root).as_posix()}:{p.stat().st_size}\n".encode())
+    return h.hexdigest()[:16]
+
+
+def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | None = None) -> dict[str, Any]:
+    """Everything that defines the run of variant ``name`` (compared on resume, written as variant.yaml).
+
+    ``packed_label`` names the dataset in the record (default: ``packed``); pass the path as configured (e.g.
+    ``data/packed/dual``) so that moving the checkout does not count as a configuration change.
+    """
+    from pipeline.yolo.data import pad_fill_for
+
+    v = OmegaConf.to_container(get_variant(cfg, name), resolve=True)
+    assert isinstance(v, dict)
+    try:
+        pad_fill = pad_fill_for(str(v["pad"]), int(v["channels"]))
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
+    train = OmegaConf.to_container(cfg.train, resolve=True)
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    return {
+        "version": RECORD_VERSION,
+        "name": name,
+        "variant": v,
+        "pad_fill": pad_fill,
+        "seed": int(cfg.seed),
+        "train": train,
+        "model": model,
+        "data": {"packed": packed_label or packed.as_posix(), "fingerprint": dataset_fingerprint(packed)},
+    }
+
+
+def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequence[int]) -> Path:
+    """The run's dataset yaml: the packed one with ``channels`` and ``pad_fill`` of the variant.
+
+    Split paths are relative to the yaml (no ``path`` key; ultralytics then resolves against the yaml's folder, from
+    any CWD). ``label_cache_dir: .`` keeps ultralytics' label cache in the run directory instead of inside the
+    packed dataset (a DVC output of ``pack`` that must not change after it ran).
+    """
+    src = OmegaConf.to_container(OmegaConf.load(packed / "dataset.yaml"), resolve=True)
+    assert isinstance(src, dict)
+    doc: dict[str, Any] = {}
+    for split in ("train", "val", "test"):
+        if src.get(split):
+            doc[split] = Path(os.path.relpath((packed / src[split]).resolve(), run_dir.resolve())).as_posix()
+    doc.update(names=src["names"], channels=int(channels), pad_fill=[int(x) for x in pad_fill], label_cache_dir=".")
+    path = run_dir / "data.yaml"
+    atomic_write_text(path, "# Written by pipeline.train for this run (see its module docstring).\n"
+                      + OmegaConf.to_yaml(OmegaConf.create(doc)))
+    return path
+
+
+def checkpoint_state(last: Path) -> str:
+    """``finished`` (optimizer stripped by ultralytics' final step), ``unfinished`` or ``unreadable``."""
+    from pipeline.yolo.offline import ensure_offline
+
+    ensure_offline()
+    from ultralytics.utils.patches import torch_load
+
+    try:
+        ckpt = torch_load(last, map_location="cpu")
+    except Exception as exc:  # a truncated file from a kill during the write: unusable, start over
+        log.warning("%s: unreadable checkpoint (%s)", last, exc)
+        return "unreadable"
+    if not isinstance(ckpt, dict):
+        return "unreadable"
+    epoch, epochs = ckpt.get("epoch", -1), int((ckpt.get("train_args") or {}).get("epochs", 0))
+    if epoch == -1 or ckpt.get("optimizer") is None:
+        return "finished"
+    # Killed after the last epoch but before ultralytics' final strip: nothing is left to resume.
+    return "finished" if epoch + 1 >= epochs else "unfinished"
+
+
+def _clear_run(run_dir: Path) -> None:
+    """Remove a previous run's files (ultralytics would otherwise mix its plots/weights into the new run)."""
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+
+
+def train(
+    cfg: DictConfig,
+    variant: str,
+    packed_dir: str | Path = PACKED_DIR,
+    callbacks: Mapping[str, Sequence[Callable[[Any], None]]] | None = None,
+) -> Path:
+    """Train (or resume, or keep) variant ``variant``; returns the run directory.
+
+    Args:
+        cfg: the params.
+        variant: a key of ``ablation.variants``.
+        packed_dir: parent of the packed datasets (``data/packed``).
+        callbacks: extra ultralytics callbacks, ``{event: [fn, ...]}`` (tests use them to interrupt a run).
+    """
+    from pipeline.yolo.model import model_yaml_for
+    from pipeline.yolo.trainer import VARIANT_FILE, read_run_record, trainer_class
+
+    name = variant
+    mask = get_variant(cfg, name).get("mask")
+    if not mask:
+        raise ConfigError(f"ablation.variants.{name}: no `mask` (short | long | dual)")
+    packed_label = (Path(packed_dir) / str(mask)).as_posix()
+    packed = Path(packed_label).resolve()
+    if not (packed / "dataset.yaml").is_file():
+        raise DataError(
+            f"{packed / 'dataset.yaml'}: packed dataset for mask {mask!r} missing; "
+            f"run `dvc repro pack@{mask}` (or `python -m pipeline.pack --kind {mask}`)"
+        )
+    record = run_record(cfg, name, packed, packed_label)
+    v = record["variant"]
+    try:
+        model_yaml = model_yaml_for(v)
+    except ValueError as exc:
+        raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
+
+    run_dir = Path(cfg.train.out_dir).resolve() / name
+    last = run_dir / "weights" / "last.pt"
+    resume = False
+    if last.is_file():
+        old = read_run_record(run_dir)
+        state = checkpoint_state(last)
+        if old != record:
+            log.info("%s: configuration changed since the run in %s; starting over", name, run_dir)
+        elif state == "finished":
+            log.info("%s: run in %s is finished with this configuration; kept", name, run_dir)
+            return run_dir
+        elif state == "unfinished":
+            log.info("%s: resuming the interrupted run from %s", name, last)
+            resume = True
+    if not resume:
+        _clear_run(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    data_yaml = write_data_yaml(run_dir, packed, int(v["channels"]), record["pad_fill"])
+    atomic_write_text(run_dir / VARIANT_FILE, OmegaConf.to_yaml(OmegaConf.create(record)))
+
+    t = record["train"]
+    device = str(t["device"])
+    if resume:
+        # Ultralytics restores every training arg from last.pt; only the dataset yaml is re-pointed.
+        overrides: dict[str, Any] = {"resume": str(last), "data": str(data_yaml)}
+    else:
+        overrides = {k: t[k] for k in TRAIN_KEYS if k in t}
+        overrides.update(
+            model=model_yaml,  # a yaml, never a *.pt name: nothing is downloaded, training is from scratch
+            data=str(data_yaml),
+            project=str(run_dir.parent),  # absolute: a relative project lands under ultralytics' runs_dir
+            name=name,
+            exist_ok=True,
+            seed=record["seed"],
+            deterministic=True,
+            pretrained=False,
+            amp=device not in ("cpu", "mps"),  # mixed precision on GPUs only; explicit, so CPU runs stay fp32
+            val=True,
+            device=device,
+        )
+    cls = trainer_class(v)
+    trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]))
+    for event, fns in (callbacks or {}).items():
+        for fn in fns:
+            trainer.add_callback(event, fn)
+    if Path(trainer.save_dir).resolve() != run_dir:
+        raise RuntimeError(f"ultralytics chose run dir {trainer.save_dir}, expected {run_dir}")
+    log.info("%s: training %s (%s) on %s for %s epochs", name, model_yaml, v, data_yaml, t["epochs"])
+    trainer.train()
+    return run_dir
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m pipeline.train --variant NAME [key=value ...]``."""
+
+    def extra(parser: Any) -> None:
+        parser.add_argument("--variant", required=True, help="ablation variant (a key of ablation.variants)")
+
+    return run_stage(
+        "pipeline.train",
+        "Train one ablation variant from scratch into <train.out_dir>/<variant>/ (resumes an interrupted run). "
+        "Reads seed, train.*, model.*, ablation.variants.<variant> and data/packed/<mask>/dataset.yaml.",
+        lambda cfg, variant: train(cfg, variant),
+        argv,
+        extra,
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

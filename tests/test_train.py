@@ -1,0 +1,243 @@
+"""train stage: every variant trains one epoch, same seed -> same weights, interrupted runs resume."""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from pipeline.config import ConfigError, DataError
+from pipeline.ingest import VISDRONE_NAMES
+from pipeline.pack import dataset_yaml
+from pipeline.train import checkpoint_state, train
+
+IMGSZ = 64
+SMOKE_VARIANTS = ["rgb", "short_mga", "long_mga", "dual_concat", "dual_mga", "dual_mga_uniform_pad"]
+
+
+def _write_packed(packed_dir: Path, kinds=("short", "long", "dual"), n_train: int = 4, n_val: int = 2) -> None:
+    """Tiny packed datasets (64x36 B,G,R,M PNGs with a bright box that 'moves' and its mask) for every mask kind."""
+    rng = np.random.default_rng(0)
+    for kind in kinds:
+        root = packed_dir / kind
+        for split, n in (("train", n_train), ("val", n_val)):
+            (root / "images" / split).mkdir(parents=True)
+            (root / "labels" / split).mkdir(parents=True)
+            for i in range(n):
+                im = np.zeros((36, 64, 4), np.uint8)
+                im[..., :3] = rng.integers(0, 120, (36, 64, 3), dtype=np.uint8)
+                x, y = 8 + 8 * i, 10
+                im[y : y + 12, x : x + 12, :3] = 230
+                im[y : y + 12, x : x + 12, 3] = 255
+                cv2.imwrite(str(root / "images" / split / f"s_{i:07d}.png"), im)
+                xc, yc = (x + 6) / 64, (y + 6) / 36
+                (root / "labels" / split / f"s_{i:07d}.txt").write_text(f"3 {xc:.6f} {yc:.6f} {12 / 64:.6f} {12 / 36:.6f}\n")
+        (root / "dataset.yaml").write_text(dataset_yaml(["train", "val"], VISDRONE_NAMES))
+
+
+@pytest.fixture
+def tiny(smoke_cfg, tmp_path: Path):
+    """(cfg, packed_dir): the smoke profile shrunk to 64 px, batch 2, one epoch, on tiny packed data."""
+    packed = tmp_path / "packed"
+    _write_packed(packed)
+    smoke_cfg.train.imgsz = IMGSZ
+    smoke_cfg.train.batch = 2
+    smoke_cfg.train.epochs = 1
+    smoke_cfg.train.workers = 0
+    smoke_cfg.train.plots = False
+    return smoke_cfg, packed
+
+
+def _results(run: Path) -> list[dict[str, str]]:
+    with (run / "results.csv").open() as fh:
+        return [{k.strip(): v.strip() for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _weights(path: Path) -> dict[str, torch.Tensor]:
+    from ultralytics.utils.patches import torch_load
+
+    return torch_load(path, map_location="cpu")["model"].float().state_dict()
+
+
+@pytest.mark.parametrize("name", SMOKE_VARIANTS)
+def test_each_variant_trains_one_epoch(tiny, name: str):
+    cfg, packed = tiny
+    from pipeline.yolo.data import ChannelAwareDataset
+
+    seen = {}
+
+    def loaders(trainer) -> None:
+        seen.update(train=trainer.train_loader.dataset, val=trainer.test_loader.dataset)
+
+    run = train(cfg, name, packed_dir=packed, callbacks={"on_train_start": [loaders]})
+    assert run == Path(cfg.train.out_dir).resolve() / name
+    v = cfg.ablation.variants[name]
+    fill = tuple([114] * v.channels if v.pad == "uniform" else [114, 114, 114, 0][: v.channels])
+    for split in ("train", "val"):
+        assert isinstance(seen[split], ChannelAwareDataset) and seen[split].pad_fill == fill, split
+    for f in ("weights/best.pt", "weights/last.pt", "results.csv", "args.yaml", "data.yaml", "variant.yaml"):
+        assert (run / f).is_file(), f
+    rows = _results(run)
+    assert len(rows) == 1
+    for key in ("train/box_loss", "train/cls_loss", "train/dfl_loss", "val/box_loss"):
+        assert math.isfinite(float(rows[0][key])), (key, rows[0][key])
+    assert float(rows[0]["train/box_loss"]) > 0  # the boxes survived augmentation and were learnt from
+    data = OmegaConf.load(run / "data.yaml")
+    assert data.channels == v.channels
+    assert list(data.pad_fill) == ([114] * v.channels if v.pad == "uniform" else [114, 114, 114, 0][: v.channels])
+    assert not list(packed.rglob("*.cache"))  # the label cache stays in the run dir, the pack output is untouched
+    assert checkpoint_state(run / "weights" / "last.pt") == "finished"
+    model = _weights(run / "weights" / "best.pt")
+    first = next(t for k, t in model.items() if k.endswith("conv.weight"))
+    assert first.shape[1] == (4 if v.fusion == "concat" else 3)  # MGA: the backbone sees colour only
+
+
+def test_finished_run_is_kept_and_changed_config_starts_over(tiny, caplog: pytest.LogCaptureFixture):
+    cfg, packed = tiny
+    run = train(cfg, "dual_mga", packed_dir=packed)
+    stamp = (run / "weights" / "last.pt").stat().st_mtime_ns
+    caplog.set_level("INFO", logger="pipeline.train")
+    train(cfg, "dual_mga", packed_dir=packed)
+    assert (run / "weights" / "last.pt").stat().st_mtime_ns == stamp
+    assert "finished with this configuration; kept" in caplog.text
+    cfg.train.lr0 = 0.001
+    train(cfg, "dual_mga", packed_dir=packed)
+    assert "configuration changed" in caplog.text
+    assert OmegaConf.load(run / "variant.yaml").train.lr0 == 0.001
+
+
+def test_same_seed_gives_identical_weights(tiny, tmp_path: Path):
+    cfg, packed = tiny
+    runs = []
+    for out in ("a", "b"):
+        cfg.train.out_dir = str(tmp_path / out)
+        runs.append(train(cfg, "dual_mga", packed_dir=packed))
+    wa, wb = (_weights(r / "weights" / "last.pt") for r in runs)
+    assert wa.keys() == wb.keys()
+    for k in wa:
+        assert torch.equal(wa[k], wb[k]), k
+
+
+class _Interrupt(Exception):
+    """Stands in for a kill after the first epoch's checkpoint."""
+
+
+def test_interrupted_run_resumes(tiny):
+    cfg, packed = tiny
+    cfg.train.epochs = 2
+    cfg.train.close_mosaic = 1  # the resumed epoch is also the close_mosaic epoch
+
+    def stop(trainer) -> None:
+        if trainer.epoch == 0:
+            raise _Interrupt
+
+    with pytest.raises(_Interrupt):
+        train(cfg, "dual_mga", packed_dir=packed, callbacks={"on_model_save": [stop]})
+    run = Path(cfg.train.out_dir).resolve() / "dual_mga"
+    assert checkpoint_state(run / "weights" / "last.pt") == "unfinished"
+    assert len(_results(run)) == 1
+
+    # a bare ultralytics-style resume (no variant passed) finds the variant in the run's variant.yaml
+    from pipeline.yolo.trainer import MotionTrainer
+
+    bare = MotionTrainer(overrides={"resume": str(run / "weights" / "last.pt")})
+    assert bare.variant == dict(cfg.ablation.variants.dual_mga) and bare.mga_hidden == cfg.model.mga_hidden
+    assert bare.resume and Path(bare.save_dir) == run
+
+    seen = {}
+
+    def after_close(trainer) -> None:
+        pre = trainer.train_loader.dataset.transforms.transforms[0].transforms
+        seen["pre"] = [(type(t).__name__, getattr(t, "p", None), getattr(t, "fill", None)) for t in pre]
+
+    train(cfg, "dual_mga", packed_dir=packed, callbacks={"on_train_start": [lambda t: seen.update(start=t.start_epoch)],
+                                                         "on_train_epoch_end": [after_close]})
+    assert seen["start"] == 1  # continued at epoch 2 instead of starting over
+    fill = (114, 114, 114, 0)
+    assert seen["pre"][0] == ("ChannelAwareMosaic", 0.0, fill)  # closed, and still channel-aware
+    assert seen["pre"][-1][0] == "ChannelAwareRandomPerspective" and seen["pre"][-1][2] == fill
+    assert [int(r["epoch"]) for r in _results(run)] == [1, 2]
+    assert checkpoint_state(run / "weights" / "last.pt") == "finished"
+
+
+def test_missing_packed_data_and_bad_variant(tiny, tmp_path: Path):
+    cfg, packed = tiny
+    with pytest.raises(DataError, match="dvc repro pack@dual"):
+        train(cfg, "dual_mga", packed_dir=tmp_path / "nowhere")
+    with pytest.raises(ConfigError, match="unknown variant"):
+        train(cfg, "nope", packed_dir=packed)
+    OmegaConf.set_struct(cfg, False)
+    cfg.ablation.variants.bad = {"arch": "yolov8n", "mask": "dual", "channels": 3, "fusion": "mga", "pad": "uniform"}
+    with pytest.raises(ConfigError, match="needs channels 4"):
+        train(cfg, "bad", packed_dir=packed)
+
+
+def test_rtdetr_trainer_builds_model(tiny):
+    """The RT-DETR peer (paper profile only) must at least build through its trainer subclass."""
+    from pipeline.yolo.trainer import MotionRTDETRTrainer, trainer_class
+    from ultralytics.nn.tasks import RTDETRDetectionModel
+
+    cfg, packed = tiny
+    variant = {"arch": "rtdetr-l", "mask": "dual", "channels": 3, "fusion": "none", "pad": "channel_aware"}
+    assert trainer_class(variant) is MotionRTDETRTrainer
+    run = Path(cfg.train.out_dir) / "rtdetr_l"
+    run.mkdir(parents=True)
+    from pipeline.train import write_data_yaml
+
+    data_yaml = write_data_yaml(run, (packed / "dual").resolve(), 3, [114, 114, 114])
+    trainer = MotionRTDETRTrainer(
+        overrides={"model": "rtdetr-l.yaml", "data": str(data_yaml), "project": str(run.parent.resolve()),
+                   "name": "rtdetr_l", "exist_ok": True, "device": "cpu", "imgsz": IMGSZ},
+        variant=variant,
+    )
+    assert isinstance(trainer.get_model(verbose=False), RTDETRDetectionModel)
+
+
+def test_standalone_validator_is_channel_aware(tiny):
+    """What the evaluate stage runs: MotionValidator on best.pt with the run's data.yaml."""
+    from pipeline.yolo.data import ChannelAwareDataset
+    from pipeline.yolo.trainer import MotionValidator
+
+    cfg, packed = tiny
+    run = train(cfg, "dual_mga", packed_dir=packed)
+    best = str(run / "weights" / "best.pt")
+    val = MotionValidator(args={"data": str(run / "data.yaml"), "model": best, "imgsz": IMGSZ, "batch": 2,
+                                "device": "cpu", "plots": False})
+    metrics = val(model=best)
+    assert isinstance(val.dataloader.dataset, ChannelAwareDataset)
+    assert val.dataloader.dataset.pad_fill == (114, 114, 114, 0)
+    assert math.isfinite(metrics["metrics/mAP50(B)"])
+
+    # the predictor's letterbox pads the motion channel with 0 as well
+    from pipeline.yolo.trainer import MotionPredictor
+
+    pred = MotionPredictor(overrides={"imgsz": IMGSZ, "device": "cpu", "verbose": False, "save": False})
+    pred.setup_model(best, verbose=False)
+    pred.imgsz = (IMGSZ, IMGSZ)
+    img = np.full((36, 64, 4), 50, np.uint8)
+    img[..., 3] = 255
+    out = pred.pre_transform([img])[0]
+    assert out.shape == (64, 64, 4)
+    assert np.all(out[:14, :, 3] == 0) and np.all(out[:14, :, :3] == 114) and np.all(out[14:50, :, 3] == 255)
+    results = pred(source=[img], model=best)
+    assert len(results) == 1
+
+
+def test_cli(tiny, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """``python -m pipeline.train --variant rgb`` from a working directory holding data/packed/."""
+    from pipeline.train import main
+
+    cfg, packed = tiny
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "data").mkdir()
+    packed.rename(tmp_path / "data" / "packed")
+    params = tmp_path / "params.yaml"
+    params.write_text(OmegaConf.to_yaml(cfg))
+    assert main(["--params", str(params), "--variant", "rgb", "train.lr0=0.003"]) == 0
+    assert OmegaConf.load(Path(cfg.train.out_dir) / "rgb" / "variant.yaml").train.lr0 == 0.003
+    assert main(["--params", str(params), "--variant", "nope"]) == 2
