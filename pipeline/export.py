@@ -1,0 +1,352 @@
+"""Stage ``export@<variant>``: trained weights -> ONNX (+ TensorRT FP16 engine where possible), checked against PyTorch.
+
+    python -m pipeline.export --variant dual_mga [key=value ...]
+    python -m pipeline.export                      # every variant in export.variants
+
+Input: ``<train.out_dir>/<variant>/weights/best.pt`` and the val images of the run's dataset yaml
+(``<train.out_dir>/<variant>/data.yaml``; fallback ``data/packed/<mask>/images/val``).
+
+Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved into place whole):
+- ``model.onnx``: one input named ``images``, shape (1, C, imgsz, imgsz) with C = 4 (B, G, R, motion) for motion
+  variants and 3 (R, G, B) for ``rgb``; one output ``output0`` (1, 4 + nc, anchors): xywh in input pixels + class
+  scores (no NMS inside). Exported through ultralytics' exporter (opset ``export.opset``, onnxslim, static shape
+  unless ``export.dynamic``); ultralytics' metadata (names, imgsz, channels, stride) is kept in the file.
+- ``model.pt``: a copy of the checkpoint, so the folder is self-contained (the latency stage times it on PyTorch).
+- ``model.engine``: TensorRT engine (FP16 when ``export.tensorrt_half``), only where the ``tensorrt`` package and a
+  CUDA GPU are present. Otherwise nothing is built and export.json says ``"tensorrt": "skipped: <reason>"``.
+  On a Jetson, build it from model.onnx with ``trtexec --onnx=model.onnx --saveEngine=model.engine --fp16``.
+- ``export.json``::
+
+    {"variant", "channels", "imgsz": [h, w], "weights",
+     "onnx": {"path", "input", "input_shape", "output", "output_shape", "opset", "dynamic", "bytes"},
+     "parity": {"frames", "source", "atol", "max_abs_diff", "max_abs_diff_boxes", "max_abs_diff_scores",
+                "within_atol", "nms": [{"conf", "iou", "max_det", "torch", "onnx", "matched", "match"}, ...],
+                "detections_match", "passed"},
+     "tensorrt": "skipped: <reason>" | {"path", "half", "parity": {"max_abs_diff", "nms": [...]}},
+     "versions": {"torch", "onnx", "onnxruntime", "ultralytics", "tensorrt"}}
+
+Parity (the stage fails when it does not hold): on ``export.parity_frames`` real packed val images, fed through
+the same pre-processing to both runtimes, the largest |onnx - torch| over the raw head output (boxes in input
+pixels and class scores) must be <= ``export.parity_atol``, and after NMS (at the evaluation operating point
+``evaluate.conf``/``iou``/``max_det`` and at the predict default conf 0.25) both must give the same detections:
+one-to-one matches with the same class and IoU >= 0.99. The TensorRT engine (FP16) is compared too, for the record
+only (FP16 does not meet an FP32 tolerance).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.io import atomic_write_json
+
+log = logging.getLogger("pipeline.export")
+
+INPUT_NAME = "images"
+PREDICT_CONF = 0.25  # ultralytics' predict default, the stream's default operating point
+MATCH_IOU = 0.99  # two detections are "the same" at this IoU (and the same class)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+class ParityError(DataError):
+    """The exported model does not reproduce the PyTorch outputs within the configured bound."""
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# helpers
+
+
+def versions() -> dict[str, str | None]:
+    """Versions of the runtimes involved (None where not installed)."""
+    out: dict[str, str | None] = {}
+    for mod in ("torch", "onnx", "onnxruntime", "ultralytics", "tensorrt"):
+        try:
+            out[mod] = __import__(mod).__version__
+        except Exception:  # noqa: BLE001  not installed or broken
+            out[mod] = None
+    return out
+
+
+def weights_path(cfg: DictConfig, name: str) -> Path:
+    """``<train.out_dir>/<variant>/weights/best.pt`` (DataError naming the stage to run when missing)."""
+    p = Path(cfg.train.out_dir) / name / "weights" / "best.pt"
+    if not p.is_file():
+        raise DataError(f"{p}: no trained weights for variant {name!r}; run `dvc repro train@{name}` first")
+    return p
+
+
+def parity_images(cfg: DictConfig, name: str, n: int) -> tuple[Path, list[Path]]:
+    """The first ``n`` val images (sorted by name) of the variant's run dataset, and the folder they are in."""
+    import yaml
+
+    v = get_variant(cfg, name)
+    run_yaml = Path(cfg.train.out_dir) / name / "data.yaml"
+    candidates: list[Path] = []
+    if run_yaml.is_file():
+        try:
+            d = yaml.safe_load(run_yaml.read_text()) or {}
+            root = Path(d.get("path", "."))
+            val = d.get("val")
+            for item in val if isinstance(val, list) else [val]:
+                if item:
+                    p = Path(item)
+                    candidates.append(p if p.is_absolute() else root / p)
+        except yaml.YAMLError as exc:
+            log.warning("%s: unreadable (%s); falling back to the packed data", run_yaml, exc)
+    candidates.append(Path("data/packed") / str(v.mask) / "images" / "val")
+    for folder in candidates:
+        if folder.is_dir():
+            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            if files:
+                return folder, files[: max(1, int(n))]
+    raise DataError(
+        f"no val images for the parity check of {name!r} (looked in {[str(c) for c in candidates]}); "
+        f"run `dvc repro pack@{v.mask}`"
+    )
+
+
+def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """(BGR frame, mask or None) of a packed 4-channel PNG, as the model of ``channels`` reads it."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError(f"{path}: unreadable image")
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    frame = np.ascontiguousarray(img[:, :, :3])
+    if channels == 3:
+        return frame, None
+    if img.shape[2] < 4:
+        raise DataError(f"{path}: {img.shape[2]} channels, a {channels}-channel model needs the motion channel")
+    return frame, np.ascontiguousarray(img[:, :, 3])
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pairwise IoU of xyxy boxes (N, 4) x (M, 4)."""
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = (rb - lt).clip(0).prod(2)
+    area = lambda x: (x[:, 2:] - x[:, :2]).clip(0).prod(1)  # noqa: E731
+    return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-9)
+
+
+def match_detections(a: Any, b: Any, iou: float = MATCH_IOU) -> int:
+    """How many detections of ``a`` have a one-to-one partner in ``b`` with the same class and IoU >= ``iou``."""
+    if len(a) == 0 or len(b) == 0:
+        return 0
+    m = box_iou(a.boxes, b.boxes)
+    m[a.classes[:, None] != b.classes[None, :]] = 0
+    matched, used = 0, set()
+    for i in np.argsort(-a.scores, kind="stable"):
+        for j in np.argsort(-m[i], kind="stable"):
+            if m[i, j] < iou:
+                break
+            if j not in used:
+                used.add(int(j))
+                matched += 1
+                break
+    return matched
+
+
+def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
+            ops: Sequence[tuple[float, float, int]]) -> dict[str, Any]:
+    """Raw-output differences and NMS agreement of two detectors on the same inputs."""
+    from pipeline.yolo.infer import non_max_suppression
+
+    d_all = d_box = d_cls = 0.0
+    counts = {op: [0, 0, 0] for op in ops}
+    for frame, mask in inputs:
+        x, info = ref.preprocess(frame, mask)
+        ya, yb = ref.forward(x), other.forward(x)
+        if ya.shape != yb.shape:
+            raise ParityError(f"output shapes differ: {ref.backend} {ya.shape} vs {other.backend} {yb.shape}")
+        diff = np.abs(ya.astype(np.float64) - yb.astype(np.float64))
+        d_all, d_box, d_cls = max(d_all, diff.max()), max(d_box, diff[:, :4].max()), max(d_cls, diff[:, 4:].max())
+        for op in ops:
+            da, db = non_max_suppression(ya, *op), non_max_suppression(yb, *op)
+            c = counts[op]
+            c[0] += len(da)
+            c[1] += len(db)
+            c[2] += match_detections(da, db)
+    nms = [{"conf": op[0], "iou": op[1], "max_det": op[2], ref.backend: c[0], other.backend: c[1],
+            "matched": c[2], "match": c[0] == c[1] == c[2]} for op, c in counts.items()]
+    return {"max_abs_diff": float(d_all), "max_abs_diff_boxes": float(d_box), "max_abs_diff_scores": float(d_cls),
+            "nms": nms, "detections_match": all(r["match"] for r in nms)}
+
+
+def ensure_input_name(path: Path, name: str = INPUT_NAME) -> dict[str, Any]:
+    """Rename the single graph input to ``name`` if needed; return input/output names, shapes and opset."""
+    import onnx
+
+    model = onnx.load(str(path))
+    inputs = [i for i in model.graph.input if i.name not in {t.name for t in model.graph.initializer}]
+    if len(inputs) != 1:
+        raise DataError(f"{path}: {len(inputs)} graph inputs; the detector has one image input")
+    old = inputs[0].name
+    if old != name:
+        for node in model.graph.node:
+            node.input[:] = [name if x == old else x for x in node.input]
+        inputs[0].name = name
+        onnx.save(model, str(path))
+        log.info("%s: input %r renamed to %r", path, old, name)
+
+    def dims(v: Any) -> list[int | str]:
+        return [d.dim_value if d.HasField("dim_value") else d.dim_param for d in v.type.tensor_type.shape.dim]
+
+    out = model.graph.output[0]
+    opset = max((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), default=None)
+    return {"input": name, "input_shape": dims(inputs[0]), "output": out.name, "output_shape": dims(out),
+            "opset": opset}
+
+
+def tensorrt_status() -> tuple[bool, str]:
+    """Whether a TensorRT engine can be built here, and why not."""
+    from pipeline.yolo.infer import tensorrt_available
+
+    return tensorrt_available()
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# the stage
+
+
+def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
+    """Export one variant (see the module docstring); returns the export.json record."""
+    import pipeline.yolo  # noqa: F401  offline switches + MGA registration before ultralytics loads a checkpoint
+    import torch
+    from ultralytics import YOLO
+
+    from pipeline.yolo.infer import load_detector
+
+    v = get_variant(cfg, name)
+    e = cfg.export
+    weights = weights_path(cfg, name)
+    imgsz = int(cfg.train.imgsz)
+    torch.set_num_threads(os.cpu_count() or 1)
+    out = Path(e.out_dir) / name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=out.parent))
+    try:
+        # Export from a copy: ultralytics writes next to the .pt, and models/<variant>/ is the train stage's output.
+        pt = tmp / "model.pt"
+        shutil.copy2(weights, pt)
+        log.info("%s: exporting %s to ONNX at %d px (opset %s)", name, weights, imgsz, e.opset)
+        f = YOLO(str(pt)).export(format="onnx", imgsz=imgsz, opset=int(e.opset), simplify=True,
+                                 dynamic=bool(e.dynamic), batch=1, device="cpu", verbose=False)
+        onnx_path = tmp / "model.onnx"
+        if Path(f).resolve() != onnx_path.resolve():
+            shutil.move(str(f), onnx_path)
+        info = ensure_input_name(onnx_path)
+
+        ref = load_detector(pt, device="cpu")
+        ort_det = load_detector(onnx_path, device="cpu")
+        if ort_det.channels != int(v.channels) or ref.channels != int(v.channels):
+            raise DataError(f"{name}: variant has {v.channels} channels but the model takes {ref.channels} "
+                            f"(onnx {ort_det.channels}); retrain it (`dvc repro -f train@{name}`)")
+        folder, files = parity_images(cfg, name, int(e.parity_frames))
+        inputs = [read_packed(p, ref.channels) for p in files]
+        ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
+               (PREDICT_CONF, float(cfg.evaluate.iou), 300)]
+        par = compare(ref, ort_det, inputs, ops)
+        parity = {"frames": len(inputs), "source": str(folder), "atol": float(e.parity_atol), **par}
+        parity["within_atol"] = par["max_abs_diff"] <= float(e.parity_atol)
+        parity["passed"] = bool(parity["within_atol"] and par["detections_match"])
+        log.info("%s: ONNX vs PyTorch on %d val images: max |diff| %.3g (boxes %.3g px, scores %.3g), "
+                 "detections %s", name, len(inputs), par["max_abs_diff"], par["max_abs_diff_boxes"],
+                 par["max_abs_diff_scores"], "match" if par["detections_match"] else "DIFFER")
+        del ort_det
+
+        ok, why = tensorrt_status()
+        trt: Any = f"skipped: {why}"
+        if ok:
+            trt = build_engine(pt, tmp, out, imgsz, cfg, ref, inputs, ops)
+
+        record = {
+            "variant": name,
+            "channels": ref.channels,
+            "imgsz": list(ref.imgsz),
+            "weights": str(weights),
+            "onnx": {"path": str(out / "model.onnx"), **info, "dynamic": bool(e.dynamic),
+                     "bytes": onnx_path.stat().st_size},
+            "parity": parity,
+            "tensorrt": trt,
+            "versions": versions(),
+        }
+        for junk in tmp.iterdir():
+            if junk.name not in {"model.pt", "model.onnx", "model.engine"}:
+                shutil.rmtree(junk) if junk.is_dir() else junk.unlink()
+        atomic_write_json(tmp / "export.json", record)
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    if not parity["passed"]:
+        raise ParityError(
+            f"{name}: ONNX does not reproduce PyTorch: max |diff| {par['max_abs_diff']:.3g} "
+            f"(bound export.parity_atol={e.parity_atol}), detections match: {par['detections_match']} "
+            f"(details in {out / 'export.json'})"
+        )
+    log.info("%s: wrote %s (tensorrt: %s)", name, out, trt if isinstance(trt, str) else trt["path"])
+    return record
+
+
+def build_engine(pt: Path, tmp: Path, out: Path, imgsz: int, cfg: DictConfig, ref: Any,
+                 inputs: list[tuple[np.ndarray, np.ndarray | None]], ops: Sequence[tuple[float, float, int]]) -> Any:
+    """TensorRT engine through ultralytics' exporter (FP16 when ``export.tensorrt_half``); a failure is recorded
+    as ``"skipped: <reason>"`` so the stage still succeeds on machines whose TensorRT cannot build it."""
+    from ultralytics import YOLO
+
+    from pipeline.yolo.infer import load_detector
+
+    e = cfg.export
+    work = tmp / "trt"
+    work.mkdir()
+    src = work / "model.pt"
+    shutil.copy2(pt, src)
+    try:
+        f = YOLO(str(src)).export(format="engine", imgsz=imgsz, quantize=16 if e.tensorrt_half else 32,
+                                  dynamic=bool(e.dynamic), simplify=True, opset=int(e.opset), batch=1, device=0,
+                                  verbose=False)
+        engine = tmp / "model.engine"
+        shutil.move(str(f), engine)
+        det = load_detector(engine, device="cuda:0")
+        par = compare(ref, det, inputs, ops)
+    except Exception as exc:  # noqa: BLE001  any TensorRT/driver failure must not fail the ONNX export
+        log.warning("TensorRT engine not built: %s", exc)
+        return f"skipped: TensorRT build failed ({type(exc).__name__}: {exc})"
+    log.info("TensorRT engine: max |diff| vs PyTorch %.3g, detections %s", par["max_abs_diff"],
+             "match" if par["detections_match"] else "differ (FP16)")
+    return {"path": str(out / "model.engine"), "half": bool(e.tensorrt_half),
+            "parity": par}
+
+
+def run(cfg: DictConfig, variant: str | None = None) -> list[dict[str, Any]]:
+    """Export ``variant`` (default: every variant in ``export.variants``)."""
+    names = [variant] if variant else list(OmegaConf.to_container(cfg.export.variants))
+    if not names:
+        raise ConfigError("export.variants is empty")
+    for n in names:
+        get_variant(cfg, n)  # unknown names fail before any work
+    return [export_variant(cfg, n) for n in names]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m pipeline.export [--variant NAME] [key=value ...]``."""
+    def extra(p: Any) -> None:
+        p.add_argument("--variant", default=None, help="variant to export (default: all of export.variants)")
+
+    return run_stage("pipeline.export", __doc__.split("\n\n")[0], run, argv, extra)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

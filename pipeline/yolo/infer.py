@@ -1,0 +1,479 @@
+"""Backend-agnostic detector: ``.pt`` (PyTorch), ``.onnx`` (onnxruntime), ``.engine`` (TensorRT, where available).
+
+One frame in, boxes in the frame's own pixel coordinates out, identically for every backend:
+
+    det = load_detector("models/export/dual_mga/model.onnx")
+    dets = det(frame_bgr, mask)          # mask: (H, W) uint8 0/255 at the frame size; None for a 3-channel model
+    dets.boxes, dets.scores, dets.classes
+
+Pre-processing (:func:`letterbox`, :meth:`Detector.preprocess`) mirrors training and validation:
+- the frame (and its mask) is resized so that its long side fits the model size, then padded to the model size
+  centred, with 114 in the colour channels and 0 in the motion channel (channel-aware padding);
+- channel order as the model was trained: a 3-channel model gets RGB (ultralytics flips exactly-3-channel images),
+  a 4-channel model gets B, G, R, M (ultralytics does not flip other channel counts; see pipeline/yolo/model.py);
+- float32 in [0, 1], NCHW, batch 1.
+
+Post-processing is one numpy NMS (:func:`non_max_suppression`, the semantics of ultralytics'
+``ops.non_max_suppression`` for a detect head: best class per anchor, score > conf, class-aware greedy NMS at
+``iou``, at most ``max_det``), so every backend gives detections through the same code.
+
+Errors: a file of an unknown kind or one that does not load raises :class:`WeightsError`; a mask given to a
+3-channel model, or none given to a 4-channel one, raises :class:`ChannelMismatchError`.
+"""
+from __future__ import annotations
+
+import ast
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+WEIGHT_SUFFIXES = {".pt": "torch", ".onnx": "onnxruntime", ".engine": "tensorrt"}
+BACKENDS = tuple(WEIGHT_SUFFIXES.values())
+COLOUR_FILL = 114  # letterbox fill of the colour channels (ultralytics' default)
+MASK_FILL = 0  # letterbox fill of the motion channel (paper Sec. III-E: no spurious motion at the border)
+MAX_WH = 7680  # class offset of the class-aware NMS (ultralytics' value)
+
+
+class WeightsError(ValueError):
+    """A weights file that is missing, of an unsupported kind, or that its backend cannot load."""
+
+
+class ChannelMismatchError(WeightsError):
+    """The model's input channels do not match what the caller feeds (mask given to RGB weights or vice versa)."""
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Pre- and post-processing (numpy only)
+
+
+@dataclass(frozen=True)
+class LetterboxInfo:
+    """How a frame of ``shape`` (h, w) was placed on the model canvas ``new_shape`` (h, w).
+
+    ``gain``: resize factor; ``pad``: (left, top) padding in canvas pixels.
+    """
+
+    shape: tuple[int, int]
+    new_shape: tuple[int, int]
+    gain: float
+    pad: tuple[int, int]
+
+    def to_frame(self, boxes: np.ndarray) -> np.ndarray:
+        """Map xyxy boxes from canvas to frame pixel coordinates (clipped to the frame)."""
+        b = np.asarray(boxes, np.float32).copy()
+        if b.size == 0:
+            return b.reshape(0, 4)
+        b[:, [0, 2]] -= self.pad[0]
+        b[:, [1, 3]] -= self.pad[1]
+        b /= self.gain
+        h, w = self.shape
+        b[:, [0, 2]] = b[:, [0, 2]].clip(0, w)
+        b[:, [1, 3]] = b[:, [1, 3]].clip(0, h)
+        return b
+
+
+def letterbox(
+    image: np.ndarray,
+    new_shape: tuple[int, int],
+    fill: tuple[int, ...] | None = None,
+    interpolation: int | None = None,
+) -> tuple[np.ndarray, LetterboxInfo]:
+    """Resize ``image`` (H, W[, C]) uint8 to fit ``new_shape`` (h, w) keeping its aspect ratio, pad centred.
+
+    ``fill``: one value per channel; default 114 for channels 0-2 and 0 for a 4th (motion) channel. The padding
+    split follows ultralytics' ``LetterBox(auto=False, center=True)`` (``round(d - 0.1)`` / ``round(d + 0.1)``)
+    so that a frame already at the model's long side is padded exactly as in validation. ``interpolation``:
+    default ``INTER_AREA`` when shrinking (what a large frame needs to avoid aliasing) and ``INTER_LINEAR`` when
+    enlarging.
+    """
+    if image.ndim == 2:
+        image = image[:, :, None]
+    h0, w0, c = image.shape
+    nh, nw = int(new_shape[0]), int(new_shape[1])
+    gain = min(nh / h0, nw / w0)
+    rw, rh = int(round(w0 * gain)), int(round(h0 * gain))
+    if (rw, rh) != (w0, h0):
+        interp = interpolation if interpolation is not None else (cv2.INTER_AREA if gain < 1 else cv2.INTER_LINEAR)
+        image = cv2.resize(image, (rw, rh), interpolation=interp)
+        if image.ndim == 2:
+            image = image[:, :, None]
+    dw, dh = (nw - rw) / 2, (nh - rh) / 2
+    top, bottom = int(round(dh - 0.1)), int(round(dh + 0.1))
+    left, right = int(round(dw - 0.1)), int(round(dw + 0.1))
+    if fill is None:
+        fill = tuple([COLOUR_FILL] * min(c, 3) + [MASK_FILL] * max(c - 3, 0))
+    if len(fill) != c:
+        raise ValueError(f"fill has {len(fill)} values for a {c}-channel image")
+    if top or bottom or left or right:
+        out = np.empty((nh, nw, c), np.uint8)
+        out[...] = np.asarray(fill, np.uint8)
+        out[top:top + rh, left:left + rw] = image
+    else:
+        out = np.ascontiguousarray(image)
+    return out, LetterboxInfo((h0, w0), (nh, nw), float(gain), (left, top))
+
+
+def xywh2xyxy(x: np.ndarray) -> np.ndarray:
+    """Centre-size boxes to corner boxes."""
+    y = np.empty_like(x)
+    y[:, 0] = x[:, 0] - x[:, 2] / 2
+    y[:, 1] = x[:, 1] - x[:, 3] / 2
+    y[:, 2] = x[:, 0] + x[:, 2] / 2
+    y[:, 3] = x[:, 1] + x[:, 3] / 2
+    return y
+
+
+def nms_boxes(boxes: np.ndarray, scores: np.ndarray, iou: float) -> np.ndarray:
+    """Greedy NMS: indices of the kept boxes, highest score first (torchvision.ops.nms semantics)."""
+    order = np.argsort(-scores, kind="stable")
+    x1, y1, x2, y2 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
+    areas = (x2 - x1).clip(0) * (y2 - y1).clip(0)
+    keep = []
+    while order.size:
+        i = order[0]
+        keep.append(i)
+        if order.size == 1:
+            break
+        rest = order[1:]
+        iw = (np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest])).clip(0)
+        ih = (np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest])).clip(0)
+        inter = iw * ih
+        ov = inter / (areas[i] + areas[rest] - inter + 1e-9)
+        order = rest[ov <= iou]
+    return np.asarray(keep, np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class Detections:
+    """Detections of one frame: ``boxes`` (N, 4) xyxy float32 pixels, ``scores`` (N,), ``classes`` (N,) int."""
+
+    boxes: np.ndarray
+    scores: np.ndarray
+    classes: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.scores.shape[0])
+
+    @staticmethod
+    def empty() -> "Detections":
+        return Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64))
+
+
+def non_max_suppression(
+    pred: np.ndarray, conf: float = 0.25, iou: float = 0.7, max_det: int = 300, max_nms: int = 30000
+) -> Detections:
+    """NMS of one raw detect-head output (4 + nc, N) or (1, 4 + nc, N): xywh + class scores per anchor.
+
+    Same rules as ultralytics' ``ops.non_max_suppression`` (single label, not agnostic): best class per anchor,
+    keep score > ``conf``, at most ``max_nms`` candidates by score, class-aware greedy NMS, ``max_det`` kept.
+    Boxes stay in canvas coordinates.
+    """
+    p = np.asarray(pred, np.float32)
+    if p.ndim == 3:
+        if p.shape[0] != 1:
+            raise ValueError(f"batch of {p.shape[0]}: call once per image")
+        p = p[0]
+    p = p.T  # (N, 4 + nc)
+    cls_scores = p[:, 4:]
+    j = cls_scores.argmax(1)
+    s = cls_scores[np.arange(p.shape[0]), j]
+    keep = s > conf
+    if not keep.any():
+        return Detections.empty()
+    boxes, s, j = xywh2xyxy(p[keep, :4]), s[keep], j[keep]
+    if s.size > max_nms:
+        top = np.argsort(-s, kind="stable")[:max_nms]
+        boxes, s, j = boxes[top], s[top], j[top]
+    k = nms_boxes(boxes + (j[:, None] * MAX_WH).astype(np.float32), s, iou)[:max_det]
+    return Detections(boxes[k], s[k], j[k].astype(np.int64))
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Backends
+
+
+@dataclass(eq=False)
+class Detector:
+    """A loaded model: ``backend`` name, input ``channels`` (3 or 4), model size ``imgsz`` (h, w), class ``names``.
+
+    Call it on a BGR frame (and a mask for a 4-channel model). ``last_timings`` holds the milliseconds of the
+    last call: ``preprocess_ms``, ``detector_ms`` (the network, incl. host/device copies), ``postprocess_ms``.
+    """
+
+    weights: Path
+    backend: str
+    channels: int
+    imgsz: tuple[int, int]
+    names: dict[int, str]
+    device: str = "cpu"
+    last_timings: dict[str, float] = field(default_factory=dict)
+
+    # -- subclasses implement `forward`
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        """Raw head output (1, 4 + nc, N) float32 of a preprocessed input (1, C, h, w) float32."""
+        raise NotImplementedError
+
+    def check_mask(self, has_mask: bool) -> None:
+        """Raise :class:`ChannelMismatchError` when a mask is (not) given to a 3- (4-)channel model."""
+        if self.channels == 4 and not has_mask:
+            raise ChannelMismatchError(
+                f"{self.weights}: a 4-channel (colour + motion) model needs a motion mask per frame; run it with "
+                "the motion front end (pipeline.stream --mask auto|on), or use 3-channel (rgb) weights"
+            )
+        if self.channels == 3 and has_mask:
+            raise ChannelMismatchError(
+                f"{self.weights}: a 3-channel (colour-only) model cannot take a motion mask; drop --mask on or "
+                "use weights of a motion variant (4 channels)"
+            )
+        if self.channels not in (3, 4):
+            raise ChannelMismatchError(f"{self.weights}: {self.channels} input channels; expected 3 or 4")
+
+    def preprocess(self, frame: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, LetterboxInfo]:
+        """Letterboxed (1, C, h, w) float32 input in [0, 1] and the placement (see the module docstring)."""
+        if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
+            raise ValueError(f"expected a BGR uint8 (H, W, 3) frame, got {getattr(frame, 'shape', type(frame))}")
+        self.check_mask(mask is not None)
+        if mask is not None:
+            if mask.shape[:2] != frame.shape[:2] or mask.dtype != np.uint8:
+                raise ValueError(f"mask {mask.shape} {mask.dtype} does not match the frame {frame.shape} (uint8)")
+            img = np.dstack([frame, mask.reshape(frame.shape[:2])])  # B, G, R, M
+        else:
+            img = frame[:, :, ::-1]  # a 3-channel model was trained on RGB
+        canvas, info = letterbox(np.ascontiguousarray(img), self.imgsz)
+        x = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
+        return np.ascontiguousarray(x), info
+
+    def detect(
+        self,
+        frame: np.ndarray,
+        mask: np.ndarray | None = None,
+        conf: float = 0.25,
+        iou: float = 0.7,
+        max_det: int = 300,
+    ) -> Detections:
+        """Detections of one frame in its pixel coordinates; timings in :attr:`last_timings`."""
+        t0 = time.perf_counter()
+        x, info = self.preprocess(frame, mask)
+        t1 = time.perf_counter()
+        raw = self.forward(x)
+        t2 = time.perf_counter()
+        d = non_max_suppression(raw, conf, iou, max_det)
+        d = Detections(info.to_frame(d.boxes), d.scores, d.classes)
+        t3 = time.perf_counter()
+        self.last_timings = {"preprocess_ms": 1e3 * (t1 - t0), "detector_ms": 1e3 * (t2 - t1),
+                             "postprocess_ms": 1e3 * (t3 - t2)}
+        return d
+
+    __call__ = detect
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {"weights": str(self.weights), "backend": self.backend, "channels": self.channels,
+                "imgsz": list(self.imgsz), "device": self.device}
+
+
+def _imgsz(v: Any) -> tuple[int, int]:
+    if isinstance(v, str):
+        v = ast.literal_eval(v)
+    if isinstance(v, (int, float)):
+        return int(v), int(v)
+    v = list(v)
+    return (int(v[0]), int(v[0])) if len(v) == 1 else (int(v[0]), int(v[1]))
+
+
+def _names(v: Any, nc: int | None = None) -> dict[int, str]:
+    if isinstance(v, str):
+        try:
+            v = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            v = None
+    if isinstance(v, dict):
+        return {int(k): str(n) for k, n in v.items()}
+    if isinstance(v, (list, tuple)):
+        return dict(enumerate(map(str, v)))
+    return {i: f"class{i}" for i in range(nc or 0)}
+
+
+@dataclass(eq=False)
+class TorchDetector(Detector):
+    """A ``.pt`` ultralytics checkpoint run with PyTorch (fused, FP32, eval)."""
+
+    model: Any = None
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.inference_mode():
+            t = torch.from_numpy(x).to(self.device)
+            y = self.model(t)
+            y = y[0] if isinstance(y, (list, tuple)) else y
+            return y.float().cpu().numpy()
+
+
+@dataclass(eq=False)
+class OnnxDetector(Detector):
+    """An ONNX file run with onnxruntime (CUDA provider when present and requested, else CPU)."""
+
+    session: Any = None
+    input_name: str = "images"
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {self.input_name: x})[0]
+
+
+@dataclass(eq=False)
+class TensorRTDetector(Detector):
+    """A serialized TensorRT engine (ultralytics' metadata header optional), run through ultralytics' backend."""
+
+    engine: Any = None
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        import torch
+
+        t = torch.from_numpy(x).to(self.engine.device)
+        if self.engine.fp16:
+            t = t.half()
+        y = self.engine.forward(t)
+        y = y[0] if isinstance(y, (list, tuple)) else y
+        torch.cuda.synchronize(self.engine.device)
+        return y.float().cpu().numpy()
+
+
+def _load_torch(path: Path, device: str) -> TorchDetector:
+    import pipeline.yolo  # noqa: F401  offline switches + MGA registration before unpickling
+    from ultralytics.nn.tasks import load_checkpoint
+
+    try:
+        model, ckpt = load_checkpoint(str(path), device=device, fuse=True)
+    except Exception as exc:  # noqa: BLE001  a corrupt file, a non-checkpoint pickle, a missing class
+        raise WeightsError(f"{path}: not a loadable ultralytics checkpoint ({type(exc).__name__}: {exc})") from exc
+    model.eval()
+    channels = int(getattr(model, "yaml", {}).get("channels", 3))
+    args = ckpt.get("train_args") or {}
+    imgsz = _imgsz(args.get("imgsz", 640))
+    nc = int(getattr(model, "nc", 0) or 0)
+    return TorchDetector(path, "torch", channels, imgsz, _names(getattr(model, "names", None), nc), device,
+                         model=model)
+
+
+def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = True) -> OnnxDetector:
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = int(threads or os.cpu_count() or 1)
+    if not spinning:  # idle worker threads sleep instead of spinning (else they steal the CPU from the next stage)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    providers = ["CPUExecutionProvider"]
+    if device != "cpu" and "CUDAExecutionProvider" in ort.get_available_providers():
+        providers.insert(0, "CUDAExecutionProvider")
+    try:
+        sess = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
+    except Exception as exc:  # noqa: BLE001  onnxruntime raises its own exception types
+        raise WeightsError(f"{path}: onnxruntime cannot load it ({type(exc).__name__}: {exc})") from exc
+    inp = sess.get_inputs()[0]
+    meta = sess.get_modelmeta().custom_metadata_map
+    shape = list(inp.shape)
+    if len(shape) != 4:
+        raise WeightsError(f"{path}: input {inp.name!r} has shape {shape}; expected (1, C, H, W)")
+    channels = shape[1] if isinstance(shape[1], int) else int(meta.get("channels", 3))
+    if isinstance(shape[2], int) and isinstance(shape[3], int):
+        imgsz = (shape[2], shape[3])
+    else:
+        imgsz = _imgsz(meta.get("imgsz", 640))
+    out_shape = sess.get_outputs()[0].shape
+    nc = out_shape[1] - 4 if len(out_shape) == 3 and isinstance(out_shape[1], int) else None
+    dev = "cuda" if providers[0].startswith("CUDA") else "cpu"
+    return OnnxDetector(path, "onnxruntime", int(channels), imgsz, _names(meta.get("names"), nc), dev,
+                        session=sess, input_name=inp.name)
+
+
+def tensorrt_available() -> tuple[bool, str]:
+    """(True, '') when the ``tensorrt`` package imports and a CUDA GPU is visible, else (False, why not)."""
+    try:
+        import tensorrt  # noqa: F401
+    except ImportError:
+        return False, "the tensorrt package is not installed"
+    except Exception as exc:  # noqa: BLE001  a broken install (missing libnvinfer) raises OSError etc.
+        return False, f"the tensorrt package does not import ({type(exc).__name__}: {exc})"
+    try:
+        import torch
+
+        if not torch.cuda.is_available():
+            return False, "no CUDA GPU visible to torch"
+    except Exception as exc:  # noqa: BLE001
+        return False, f"torch cannot query CUDA ({exc})"
+    return True, ""
+
+
+def _load_engine(path: Path, device: str) -> TensorRTDetector:
+    ok, why = tensorrt_available()
+    if not ok:
+        raise WeightsError(f"{path}: a TensorRT engine needs TensorRT and a CUDA GPU here: {why}")
+    import pipeline.yolo  # noqa: F401
+    import torch
+    from ultralytics.nn.backends.tensorrt import TensorRTBackend
+
+    dev = torch.device(device if device.startswith("cuda") else "cuda:0")
+    try:
+        eng = TensorRTBackend(str(path), device=dev, fp16=True)
+    except Exception as exc:  # noqa: BLE001
+        raise WeightsError(f"{path}: TensorRT cannot load it ({type(exc).__name__}: {exc}); an engine only runs "
+                           "on the TensorRT version and GPU it was built for") from exc
+    shape = tuple(eng.bindings["images"].shape)
+    nc = None
+    for name in eng.output_names:
+        s = eng.bindings[name].shape
+        nc = s[1] - 4 if len(s) == 3 else nc
+    names = getattr(eng, "names", None) or None
+    sibling = path.with_suffix(".onnx")
+    if not names and sibling.is_file():  # an engine built with trtexec has no metadata: take the ONNX file's names
+        try:
+            import onnx
+
+            names = {p.key: p.value for p in onnx.load(str(sibling), load_external_data=False).metadata_props}.get("names")
+        except Exception:  # noqa: BLE001  names are cosmetic
+            names = None
+    return TensorRTDetector(path, "tensorrt", int(shape[1]), (int(shape[2]), int(shape[3])), _names(names, nc),
+                            str(dev), engine=eng)
+
+
+def load_detector(
+    weights: str | Path, device: str = "cpu", threads: int | None = None, ort_spinning: bool = True
+) -> Detector:
+    """Load ``weights`` by its suffix: ``.pt`` (torch), ``.onnx`` (onnxruntime), ``.engine`` (TensorRT).
+
+    ``device``: 'cpu' or 'cuda[:i]' (torch, onnxruntime's CUDA provider when installed; TensorRT is always GPU).
+    ``threads``: onnxruntime intra-op threads (default: all CPUs; torch uses ``torch.set_num_threads``).
+    ``ort_spinning``: let onnxruntime's idle threads spin (lowest latency when it runs alone; turn it off when other
+    CPU work, e.g. another backend or the front end, runs between inferences).
+    Raises :class:`WeightsError` with the reason for a missing file, an unknown suffix or a load failure.
+    """
+    path = Path(weights)
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such weights file")
+    kind = WEIGHT_SUFFIXES.get(path.suffix.lower())
+    if kind is None:
+        raise WeightsError(
+            f"{path}: unsupported weights kind {path.suffix or '(no suffix)'!r}; expected one of "
+            f"{sorted(WEIGHT_SUFFIXES)} (an ultralytics checkpoint, an exported ONNX file, a TensorRT engine)"
+        )
+    if kind == "torch":
+        det: Detector = _load_torch(path, device)
+    elif kind == "onnxruntime":
+        det = _load_onnx(path, device, threads, ort_spinning)
+    else:
+        det = _load_engine(path, device)
+    if det.channels not in (3, 4):
+        raise ChannelMismatchError(f"{path}: {det.channels} input channels; expected 3 (colour) or 4 (colour+mask)")
+    log.info("loaded %s (%s, %d channels, %dx%d)", path, det.backend, det.channels, det.imgsz[1], det.imgsz[0])
+    return det

@@ -1,0 +1,158 @@
+"""pipeline.export and the shared detector wrapper pipeline.yolo.infer: ONNX parity, letterbox, NMS, errors."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from export_helpers import IMGSZ, exported_env
+
+
+@pytest.fixture(scope="module")
+def cfg(tmp_path_factory):
+    return exported_env(tmp_path_factory)
+
+
+@pytest.mark.parametrize("name,channels", [("rgb", 3), ("dual_mga", 4)])
+def test_onnx_parity(cfg, name: str, channels: int) -> None:
+    out = Path(cfg.export.out_dir) / name
+    rec = json.loads((out / "export.json").read_text())
+    assert sorted(p.name for p in out.iterdir()) == ["export.json", "model.onnx", "model.pt"]
+    assert rec["onnx"]["input"] == "images"
+    assert rec["onnx"]["input_shape"] == [1, channels, IMGSZ, IMGSZ]
+    assert rec["onnx"]["opset"] == cfg.export.opset
+    p = rec["parity"]
+    assert p["passed"] and p["detections_match"] and p["frames"] == cfg.export.parity_frames
+    assert p["max_abs_diff"] <= cfg.export.parity_atol
+    assert {r["conf"] for r in p["nms"]} == {cfg.evaluate.conf, 0.25}
+    assert all(r["torch"] == r["onnxruntime"] == r["matched"] for r in p["nms"])
+    assert rec["tensorrt"].startswith("skipped: ") or isinstance(rec["tensorrt"], dict)
+    # the train stage's folder is left alone (ultralytics would write best.onnx next to best.pt)
+    assert sorted(x.name for x in (Path(cfg.train.out_dir) / name / "weights").iterdir()) == ["best.pt"]
+
+
+def test_onnx_and_torch_detect_the_same_boxes_in_frame_coordinates(cfg) -> None:
+    from export_helpers import synthetic_frames
+    from pipeline.yolo.infer import load_detector
+
+    frame = synthetic_frames(1)[0]
+    mask = np.zeros(frame.shape[:2], np.uint8)
+    mask[20:40, 30:60] = 255
+    a = load_detector(Path(cfg.export.out_dir) / "dual_mga" / "model.pt")
+    b = load_detector(Path(cfg.export.out_dir) / "dual_mga" / "model.onnx")
+    assert (a.channels, b.channels, a.imgsz, b.imgsz) == (4, 4, (IMGSZ, IMGSZ), (IMGSZ, IMGSZ))
+    da, db = a(frame, mask, conf=0.0005), b(frame, mask, conf=0.0005)
+    assert len(da) == len(db) > 0
+    np.testing.assert_allclose(da.boxes, db.boxes, atol=1e-2)
+    h, w = frame.shape[:2]
+    assert da.boxes[:, [0, 2]].max() <= w and da.boxes[:, [1, 3]].max() <= h and da.boxes.min() >= 0
+
+
+def test_parity_failure_fails_the_stage_but_keeps_the_record(cfg, tmp_path) -> None:
+    from pipeline import export
+
+    c = cfg.copy()
+    c.export.out_dir = str(tmp_path / "export")
+    c.export.parity_atol = 0.0
+    c.export.parity_frames = 1
+    with pytest.raises(export.ParityError, match="parity_atol"):
+        export.export_variant(c, "rgb")
+    rec = json.loads((tmp_path / "export" / "rgb" / "export.json").read_text())
+    assert rec["parity"]["passed"] is False and rec["parity"]["max_abs_diff"] > 0
+
+
+def test_missing_weights_is_a_clear_error(cfg, tmp_path) -> None:
+    from pipeline import export
+    from pipeline.config import DataError
+
+    c = cfg.copy()
+    c.train.out_dir = str(tmp_path / "nothing")
+    with pytest.raises(DataError, match=r"train@rgb"):
+        export.export_variant(c, "rgb")
+
+
+def test_letterbox_matches_channel_aware_letterbox() -> None:
+    import pipeline.yolo  # noqa: F401
+    from pipeline.yolo.data import ChannelAwareLetterBox
+    from pipeline.yolo.infer import letterbox
+
+    rng = np.random.default_rng(0)
+    lb = ChannelAwareLetterBox(new_shape=(64, 64), auto=False, fill=(114, 114, 114, 0))
+    for shape in [(38, 64, 4), (37, 64, 4), (64, 40, 4), (64, 64, 4)]:
+        img = rng.integers(0, 255, shape, np.uint8)
+        mine, info = letterbox(img, (64, 64))
+        assert (mine == lb(image=img)).all(), shape
+    mine, info = letterbox(rng.integers(0, 255, (38, 64, 4), np.uint8), (64, 64))
+    assert (mine[:13, :, 3] == 0).all() and (mine[:13, :, :3] == 114).all() and info.pad == (0, 13)
+
+
+def test_letterbox_boxes_back_to_frame() -> None:
+    from pipeline.yolo.infer import letterbox
+
+    _, info = letterbox(np.zeros((1080, 1920, 3), np.uint8), (640, 640))
+    assert info.gain == pytest.approx(1 / 3) and info.pad == (0, 140)
+    canvas = np.array([[10, 150, 40, 170]], np.float32)
+    np.testing.assert_allclose(info.to_frame(canvas), [[30, 30, 120, 90]], atol=1e-4)
+
+
+def test_numpy_nms_matches_ultralytics() -> None:
+    import torch
+    from ultralytics.utils.nms import non_max_suppression as ul_nms
+
+    from pipeline.yolo.infer import non_max_suppression
+
+    rng = np.random.default_rng(1)
+    n, nc = 400, 10
+    xy = rng.uniform(0, 200, (2, n))
+    wh = rng.uniform(5, 40, (2, n))
+    scores = rng.uniform(0, 1, (nc, n)) ** 3
+    pred = np.concatenate([xy, wh, scores])[None].astype(np.float32)
+    for conf, iou, max_det in [(0.25, 0.7, 300), (0.01, 0.45, 50)]:
+        d = non_max_suppression(pred, conf, iou, max_det)
+        u = ul_nms(torch.from_numpy(pred), conf, iou, max_det=max_det)[0].numpy()
+        assert len(d) == len(u)
+        np.testing.assert_allclose(d.boxes, u[:, :4], atol=1e-4)
+        np.testing.assert_allclose(d.scores, u[:, 4], atol=1e-6)
+        assert (d.classes == u[:, 5]).all()
+
+
+def test_weights_of_the_wrong_kind(tmp_path) -> None:
+    from pipeline.yolo.infer import WeightsError, load_detector
+
+    with pytest.raises(WeightsError, match="no such weights file"):
+        load_detector(tmp_path / "missing.onnx")
+    (tmp_path / "w.h5").write_bytes(b"x")
+    with pytest.raises(WeightsError, match="unsupported weights kind"):
+        load_detector(tmp_path / "w.h5")
+    (tmp_path / "bad.onnx").write_bytes(b"not an onnx file")
+    with pytest.raises(WeightsError, match="onnxruntime cannot load"):
+        load_detector(tmp_path / "bad.onnx")
+    (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(WeightsError, match="not a loadable ultralytics checkpoint"):
+        load_detector(tmp_path / "bad.pt")
+
+
+def test_channel_mismatch(cfg) -> None:
+    from export_helpers import synthetic_frames
+    from pipeline.yolo.infer import ChannelMismatchError, load_detector
+
+    frame = synthetic_frames(1)[0]
+    rgb = load_detector(Path(cfg.export.out_dir) / "rgb" / "model.onnx")
+    mga = load_detector(Path(cfg.export.out_dir) / "dual_mga" / "model.onnx")
+    with pytest.raises(ChannelMismatchError, match="3-channel"):
+        rgb(frame, np.zeros(frame.shape[:2], np.uint8))
+    with pytest.raises(ChannelMismatchError, match="4-channel"):
+        mga(frame, None)
+
+
+def test_engine_without_tensorrt_is_a_clear_error(tmp_path) -> None:
+    from pipeline.yolo.infer import WeightsError, load_detector, tensorrt_available
+
+    ok, why = tensorrt_available()
+    if ok:
+        pytest.skip("TensorRT is available here")
+    (tmp_path / "m.engine").write_bytes(b"\0" * 16)
+    with pytest.raises(WeightsError, match="TensorRT"):
+        load_detector(tmp_path / "m.engine")

@@ -1,0 +1,68 @@
+"""pipeline.latency: real per-frame measurements for both variants and every available backend."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from export_helpers import exported_env
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory):
+    from pipeline import latency
+
+    cfg = exported_env(tmp_path_factory)
+    return cfg, latency.run(cfg)
+
+
+def test_latency_files_and_schema(records) -> None:
+    cfg, recs = records
+    out = Path(cfg.export.latency_dir)
+    assert sorted(p.name for p in out.iterdir()) == [
+        "dual_mga-onnxruntime.json", "dual_mga-torch.json", "rgb-onnxruntime.json", "rgb-torch.json"]
+    for p in out.iterdir():
+        r = json.loads(p.read_text())
+        assert r["schema"] == 1 and r["frames"] == cfg.export.latency_frames
+        for k in ("frontend_orb_ms", "frontend_sift_ms", "preprocess_ms", "detector_ms", "postprocess_ms",
+                  "end_to_end_ms"):
+            assert set(r[k]) == {"median", "p95", "mean"} and r[k]["median"] > 0, (p.name, k)
+            assert r[k]["p95"] >= r[k]["median"]
+        assert r["fps"]["median"] == pytest.approx(1000 / r["end_to_end_ms"]["median"], rel=1e-2)
+        assert r["hardware"]["cpu_threads"] >= 1 and r["hardware"]["cpu"]
+        assert r["versions"]["onnxruntime"] and r["versions"]["torch"]
+
+
+def test_end_to_end_and_mga_overhead(records) -> None:
+    _, recs = records
+    by = {(r["variant"], r["backend"]): r for r in recs}
+    for backend in ("torch", "onnxruntime"):
+        rgb, mga = by[("rgb", backend)], by[("dual_mga", backend)]
+        assert rgb["mga_overhead"] is None
+        o = mga["mga_overhead"]
+        assert o["baseline"] == "rgb" and o["goal"] == 1.05
+        assert o["detector_ratio"] == pytest.approx(mga["detector_ms"]["median"] / rgb["detector_ms"]["median"],
+                                                    rel=1e-3)
+        # the motion variant pays for the ORB front end, the RGB baseline does not
+        assert mga["end_to_end_ms"]["median"] > mga["frontend_orb_ms"]["median"]
+        assert rgb["end_to_end_ms"]["median"] < rgb["detector_ms"]["median"] + rgb["frontend_orb_ms"]["median"] + 50
+
+
+def test_schedule_times_only_frames_with_history() -> None:
+    from pipeline.latency import Frame, schedule
+
+    frames = [Frame("a", n, Path(f"{n}.jpg")) for n in range(1, 8)] + [Frame("b", n, Path(f"b{n}.jpg")) for n in (1, 2, 4)]
+    plan = list(schedule(frames, long=5, warmup=1, timed=3))
+    timed = [(f.sequence, f.number) for f, _, t in plan if t]
+    assert timed == [("a", 7), ("a", 6), ("a", 7)]  # a6 is warm-up; b has no 5-frame chain; replay restarts a
+    assert [f.number for f, new, _ in plan if new][:3] == [1, 1, 4]
+
+
+def test_schedule_rejects_short_sequences() -> None:
+    from pipeline.config import DataError
+    from pipeline.latency import Frame, schedule
+
+    with pytest.raises(DataError, match="consecutive"):
+        list(schedule([Frame("a", n, Path("x")) for n in (1, 2, 3)], long=5, warmup=0, timed=1))
+
