@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+import cv2
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
@@ -45,7 +46,7 @@ KINDS = ("short", "long", "dual")
 PAD_FILL = [114, 114, 114, 0]  # channel-aware padding (paper Sec. IV-A): grey colour, "no motion" mask
 STATE_DIRNAME = ".pack-state"
 PACK_VERSION = 1  # bump when the packing itself changes, so every file is rewritten
-PNG_PARAMS = [1, 3]  # cv2.IMWRITE_PNG_COMPRESSION = 1, level 3: fast; PNG is lossless at any level
+PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3]  # level 3: fast; PNG is lossless at any level
 CHECKPOINT_EVERY = 256  # files between state-file updates (bounds the work a kill can lose)
 MASKS_HINT = "run `dvc repro masks` (or `python -m pipeline.masks`) to (re)make the masks"
 INGEST_HINT = "run `dvc repro ingest` (or `python -m pipeline.ingest`)"
