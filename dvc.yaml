@@ -86,3 +86,48 @@ stages:
       outs:
         - ${train.out_dir}/${key}:
             persist: true
+
+  export:  # trained weights -> ONNX (+ TensorRT FP16 engine where tensorrt and a GPU exist), parity-checked against PyTorch
+    foreach: ${export.variants}
+    do:
+      cmd: python -m pipeline.export --variant ${item}
+      deps:
+        - pipeline/export.py
+        - pipeline/yolo
+        # the parity inputs are the run's val images (data.yaml -> data/packed/<mask>/images/val); they are covered
+        # through best.pt: train@<variant> depends on data/packed/<mask>
+        - ${train.out_dir}/${item}/weights/best.pt
+        - ${train.out_dir}/${item}/data.yaml
+      params:
+        - train.imgsz
+        - export.opset
+        - export.dynamic
+        - export.parity_atol
+        - export.parity_frames
+        - export.tensorrt_half
+        - evaluate.conf
+        - evaluate.iou
+        - evaluate.max_det
+      outs:
+        - ${export.out_dir}/${item}
+
+  latency:  # per-frame median/p95 of ORB and SIFT front ends, detector per backend, end to end; rgb vs dual_mga in one run
+    cmd: python -m pipeline.latency
+    deps:
+      - pipeline/latency.py
+      - pipeline/stream.py
+      - pipeline/motion
+      - pipeline/yolo
+      - ${export.out_dir}
+      - ${data.interim_dir}
+      - ${data.raw_dir}
+    params:
+      - seed
+      - masks
+      - evaluate.iou
+      - export.variants
+      - export.latency_frames
+      - export.latency_warmup
+    outs:
+      - ${export.latency_dir}:
+          cache: false  # small JSON files, committed: pipeline/report.py renders them

@@ -53,7 +53,8 @@ masks:
   dask_scheduler: null
   online:
     features: orb
-    max_features: 1500
+    max_features: 500
+    orb_levels: 1
     window: 5
 model:
   base: yolov8n
@@ -74,6 +75,7 @@ train:
   hsv_v: 0.4
   fliplr: 0.5
   patience: 0
+  plots: false
   out_dir: models
 ablation:
   variants:
@@ -129,6 +131,7 @@ export:
   opset: 17
   dynamic: false
   parity_atol: 0.001
+  parity_frames: 8
   tensorrt_half: true
   latency_frames: 40
   latency_warmup: 5

@@ -20,5 +20,6 @@ backend: loky                  # joblib backend: loky (local processes) | thread
 dask_scheduler: null           # dask scheduler address (tcp://host:port); null = a local cluster
 online:                        # online ORB cascade front end (pipeline.stream, latency, online-mask evaluation)
   features: orb                # detector of the online front end: orb (paper) | sift (for the 135 ms comparison)
-  max_features: 1500           # ORB keypoints per frame
+  max_features: 500            # ORB keypoints per frame (Hamming matching is quadratic: 1500 cost 4x the detection)
+  orb_levels: 1                # ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
   window: 5                    # short homographies kept; H(t,t-long) is the product of the last `long` of them

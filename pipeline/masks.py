@@ -1,0 +1,462 @@
+"""Stage `masks`: offline dual-interval motion masks (paper Algorithm 1, SIFT + RANSAC per interval).
+
+    python -m pipeline.masks [key=value ...]      # reads params.yaml: seed, data.interim_dir, data.splits, masks.*
+
+For every frame t of every split (``<data.interim_dir>/<split>/manifest.csv``) and each interval k in
+``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
+independently (SIFT, ratio test, RANSAC); frame t-k is warped onto t with a valid region, differenced, and the
+short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``):
+
+- ``<out_dir>/{short,long,dual}/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless;
+- ``<out_dir>/stats/<split>/<seq>.json``: per frame and interval: ok/failed, reason, inliers, matches, mean
+  inlier reprojection error (px at processing resolution);
+- ``<out_dir>/fingerprint.json`` (what the masks depend on) and ``<out_dir>/summary.json`` (totals).
+
+A frame with no t-k (sequence start, a gap in the numbers), a failed pair (textureless frame, too few inliers,
+degenerate H) or a reference of another size (``size_mismatch``) gets a zero mask for that interval, hence a
+zero dual mask; it is counted in the stats, never an error. An unreadable image, or one whose size differs from
+the manifest, is a :class:`~pipeline.config.DataError`.
+
+Work unit: one sequence per job, so each frame's features are computed once and reused for every pair it is in
+(t with t-1 and t-5, and later as the reference of t+1 and t+5). Jobs run with joblib (``masks.n_jobs``,
+``masks.backend``: loky processes by default, threading, or ``dask`` for a Dask distributed cluster at
+``masks.dask_scheduler``, or a local one on loopback when null). Results are bit-identical for any n_jobs and
+backend: OpenCV is pinned to one thread in every job, keypoints are put in a canonical order, the SIFT matcher
+is exact, and RANSAC is reseeded per pair from (seed, split, sequence, frame, interval).
+
+Resume and staleness (``out_dir`` is a DVC ``persist: true`` out): every file is written to a temporary file
+and moved into place (``os.replace``), so no truncated PNG is ever visible. ``fingerprint.json`` holds a hash of
+every mask parameter, the seed, the code version and OpenCV's version; when it differs from the current one the
+outputs are wiped and recomputed. Within a fingerprint, a frame is done when its three PNGs exist and its stats
+entry records the same input key (a digest of the bytes of frames t, t-short and t-long and the interval
+layout), so a rerun after a kill recomputes only unfinished frames, and regenerated input frames are recomputed.
+Splits, sequences and frames that are no longer in the manifest are removed.
+
+Resolution: ``masks.max_side`` (default 1344) bounds the processing size; larger frames are area-downscaled,
+the masks computed there and resized back to the frame size (nearest). 1344 is VisDrone-VID's common frame width
+(1344x756, 1360x765 are processed natively) while its 2720x1530 sequences are processed at half size: SIFT's time
+and memory grow with the pixel count (4x for 2.7K), and a 2.7K frame's RANSAC threshold and the 5x5 blur were
+tuned at this scale.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import logging
+import shutil
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterator, Optional, Sequence
+
+import cv2
+import numpy as np
+from omegaconf import DictConfig
+
+from pipeline.config import ConfigError, DataError, run_stage
+from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp
+from pipeline.motion.dual import MaskParams, masks_from_pairs
+from pipeline.motion.gmc import (
+    FEATURE_KINDS,
+    Features,
+    HomographyResult,
+    detect_features,
+    estimate_homography,
+    failed,
+    processing_size,
+    resize_to,
+    single_thread_opencv,
+    upscale_mask,
+)
+
+log = logging.getLogger(__name__)
+
+CODE_VERSION = "masks-1"  # bump when a change of this module or pipeline/motion changes the masks
+KINDS = ("short", "long", "dual")
+BACKENDS = ("loky", "threading", "multiprocessing", "dask")
+STATS_FLUSH_FRAMES = 25  # stats JSON rewritten every this many computed frames: bounds work lost to a kill
+
+
+@dataclass(frozen=True)
+class StageParams:
+    """The plain values the masks depend on (the fingerprint is their hash)."""
+
+    short: int = 1
+    long: int = 5
+    features: str = "sift"
+    max_features: int = 4000
+    ratio: float = 0.75
+    reproj: float = 3.0
+    min_inliers: int = 15
+    max_side: int = 1344
+    seed: int = 0
+    mask: MaskParams = field(default_factory=MaskParams)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.short < self.long:
+            raise ConfigError(f"masks.intervals: need 1 <= short < long, got short={self.short} long={self.long}")
+        if self.features not in FEATURE_KINDS:
+            raise ConfigError(f"masks.features: {self.features!r} is not one of {FEATURE_KINDS}")
+        if not 0 < self.ratio < 1:
+            raise ConfigError(f"masks.ratio: {self.ratio} is not in (0, 1)")
+        if self.min_inliers < 4:
+            raise ConfigError(f"masks.min_inliers: a homography needs at least 4 inliers, got {self.min_inliers}")
+
+    @property
+    def intervals(self) -> tuple[int, int]:
+        return self.short, self.long
+
+    def fingerprint(self) -> dict:
+        """What the outputs depend on: parameters, code version and OpenCV version (SIFT may change with it)."""
+        doc = {"code": CODE_VERSION, "opencv": cv2.__version__, "params": asdict(self)}
+        doc["hash"] = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+        return doc
+
+
+def params_from_cfg(cfg: DictConfig) -> StageParams:
+    """StageParams from params.yaml (``seed`` and ``masks.*``); bad values are a ConfigError naming the key."""
+    m = cfg.masks
+    try:
+        mask = MaskParams(tau_s=float(m.tau_s), tau_l=float(m.tau_l), blur_ksize=int(m.blur_ksize),
+                          open_ksize=int(m.open_ksize), close_ksize=int(m.close_ksize),
+                          kernel_shape=str(m.kernel_shape))
+    except ValueError as exc:
+        raise ConfigError(f"masks: {exc}") from exc
+    return StageParams(short=int(m.intervals.short), long=int(m.intervals.long), features=str(m.features),
+                       max_features=int(m.max_features), ratio=float(m.ratio), reproj=float(m.ransac_reproj_px),
+                       min_inliers=int(m.min_inliers), max_side=int(m.max_side or 0), seed=int(cfg.seed), mask=mask)
+
+
+@dataclass(frozen=True)
+class FrameRow:
+    frame: int
+    image: str
+    width: int
+    height: int
+
+
+@dataclass(frozen=True)
+class SeqJob:
+    """One sequence of one split: the unit of parallel work."""
+
+    split: str
+    sequence: str
+    frames: tuple[FrameRow, ...]
+    out_dir: str
+
+
+def read_manifest(path: Path) -> dict[str, list[FrameRow]]:
+    """``manifest.csv`` -> {sequence: [FrameRow sorted by frame]} (DataError naming the file on bad content)."""
+    if not path.is_file():
+        raise DataError(f"{path}: no manifest; run the ingest stage first (`python -m pipeline.ingest`)")
+    seqs: dict[str, list[FrameRow]] = {}
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        need = {"sequence", "frame", "image", "width", "height"}
+        if reader.fieldnames is None or not need <= set(reader.fieldnames):
+            raise DataError(f"{path}: expected columns {sorted(need)}, got {reader.fieldnames}")
+        for i, row in enumerate(reader, start=2):
+            try:
+                fr = FrameRow(int(row["frame"]), row["image"], int(row["width"]), int(row["height"]))
+            except (TypeError, ValueError) as exc:
+                raise DataError(f"{path}:{i}: bad row {row} ({exc})") from exc
+            seqs.setdefault(row["sequence"], []).append(fr)
+    for seq, rows in seqs.items():
+        rows.sort(key=lambda r: r.frame)
+        nums = [r.frame for r in rows]
+        if len(set(nums)) != len(nums):
+            raise DataError(f"{path}: sequence {seq} lists a frame number twice")
+    return seqs
+
+
+def mask_path(out_dir: str | Path, kind: str, split: str, seq: str, frame: int) -> Path:
+    """Where a mask PNG lives (docs/contracts.md)."""
+    return Path(out_dir) / kind / split / seq / f"{frame:07d}.png"
+
+
+def stats_path(out_dir: str | Path, split: str, seq: str) -> Path:
+    return Path(out_dir) / "stats" / split / f"{seq}.json"
+
+
+def pair_seed(seed: int, split: str, seq: str, frame: int, k: int) -> int:
+    """RANSAC seed of one pair: a stable hash (never Python's salted ``hash``) of its identity."""
+    h = hashlib.blake2b(f"{seed}/{split}/{seq}/{frame}/{k}".encode(), digest_size=4).digest()
+    return int.from_bytes(h, "little") & 0x7FFFFFFF
+
+
+# ----------------------------------------------------------------------------------------------- worker
+@dataclass
+class _Cached:
+    gray: np.ndarray       # at processing resolution
+    feats: Features
+    full_shape: tuple[int, int]
+
+
+def _decode(data: bytes, row: FrameRow) -> np.ndarray:
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
+    if img is None:
+        raise DataError(f"{row.image}: unreadable or corrupt image (frame {row.frame})")
+    if img.shape != (row.height, row.width):
+        raise DataError(f"{row.image}: image is {img.shape[1]}x{img.shape[0]} but the manifest says "
+                        f"{row.width}x{row.height}; rerun the ingest stage")
+    return img
+
+
+def _load_stats(path: Path, fp_hash: str) -> dict:
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    if doc.get("fingerprint") != fp_hash:
+        return {}
+    return doc.get("frames", {})
+
+
+def process_sequence(job: SeqJob, params: StageParams) -> dict:
+    """Compute (or resume) the masks of one sequence; returns a small summary. Runs in a worker."""
+    single_thread_opencv()
+    t_start = time.perf_counter()
+    fp = params.fingerprint()["hash"]
+    spath = stats_path(job.out_dir, job.split, job.sequence)
+    old = _load_stats(spath, fp)
+    rows = {r.frame: r for r in job.frames}
+
+    def read(t: int) -> bytes:
+        try:
+            return Path(rows[t].image).read_bytes()
+        except OSError as exc:
+            raise DataError(f"{rows[t].image}: cannot read frame {t} of {job.split}/{job.sequence} ({exc})") from exc
+
+    # the digests identify the inputs of every frame; the bytes are not kept (a long 2.7K sequence would not
+    # fit in a worker's memory) but read again for the frames that are computed
+    digest = {t: hashlib.blake2b(read(t), digest_size=8).hexdigest() for t in rows}
+
+    def key(t: int) -> str:
+        return "|".join([digest[t]] + [digest.get(t - k, "-") for k in params.intervals])
+
+    existing = {kind: {p.name for p in (Path(job.out_dir) / kind / job.split / job.sequence).glob("*.png")}
+                for kind in KINDS}
+    frames_stats: dict[str, dict] = {}
+    pending: list[int] = []
+    for t in rows:
+        name = f"{t:07d}.png"
+        entry = old.get(str(t))
+        if entry is not None and entry.get("key") == key(t) and all(name in existing[k] for k in KINDS):
+            frames_stats[str(t)] = entry
+        else:
+            pending.append(t)
+
+    def write_stats(complete: bool) -> None:
+        ordered = {str(t): frames_stats[str(t)] for t in rows if str(t) in frames_stats}
+        atomic_write_json(spath, {"split": job.split, "sequence": job.sequence, "fingerprint": fp,
+                                  "complete": complete, "intervals": {"short": params.short, "long": params.long},
+                                  "frames": ordered})
+
+    cache: dict[int, _Cached] = {}
+
+    def get(t: int) -> _Cached:
+        c = cache.get(t)
+        if c is None:
+            gray_full = _decode(read(t), rows[t])
+            shape = processing_size(gray_full.shape[0], gray_full.shape[1], params.max_side)
+            gray = resize_to(gray_full, shape)
+            c = cache[t] = _Cached(gray, detect_features(gray, params.features, params.max_features),
+                                   gray_full.shape)
+        return c
+
+    since_flush = 0
+    frame_ms: dict[int, float] = {}
+    hash_ms = 1000.0 * (time.perf_counter() - t_start) / max(1, len(rows))  # the digest pass, spread over frames
+    for t in pending:
+        t_frame = time.perf_counter()
+        # frames are visited in increasing order: a cached frame older than t - long is never needed again
+        for old_t in [n for n in cache if n < t - params.long]:
+            del cache[old_t]
+        cur = get(t)
+        pairs: dict[int, Optional[tuple[np.ndarray, HomographyResult]]] = {}
+        results: dict[int, HomographyResult] = {}
+        for k in params.intervals:
+            if t - k not in rows:
+                res, pair = failed("missing_reference"), None
+            else:
+                ref = get(t - k)
+                if ref.full_shape != cur.full_shape:
+                    res = failed("size_mismatch")
+                else:
+                    res = estimate_homography(ref.feats, cur.feats, params.ratio, params.reproj,
+                                              params.min_inliers, seed=pair_seed(params.seed, job.split,
+                                                                                 job.sequence, t, k))
+                pair = (ref.gray, res)
+            pairs[k], results[k] = pair, res
+        masks = masks_from_pairs(cur.gray, pairs[params.short], pairs[params.long], params.mask)
+        for kind, mask in zip(KINDS, (masks.short, masks.long, masks.dual)):  # dual last
+            atomic_imwrite(mask_path(job.out_dir, kind, job.split, job.sequence, t),
+                           upscale_mask(mask, cur.full_shape), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        frames_stats[str(t)] = {
+            "key": key(t), "size": [cur.full_shape[1], cur.full_shape[0]],
+            "proc_size": [cur.gray.shape[1], cur.gray.shape[0]],
+            "short": {"interval": params.short, "failed": not results[params.short].ok,
+                      **results[params.short].as_dict()},
+            "long": {"interval": params.long, "failed": not results[params.long].ok,
+                     **results[params.long].as_dict()},
+            "dual_fraction": round(float(np.count_nonzero(masks.dual)) / masks.dual.size, 6),
+        }
+        frame_ms[t] = hash_ms + 1000.0 * (time.perf_counter() - t_frame)
+        since_flush += 1
+        if since_flush >= STATS_FLUSH_FRAMES:
+            write_stats(False)
+            since_flush = 0
+    write_stats(True)
+    failed_pairs = {kind: sum(1 for s in frames_stats.values() if s[kind]["failed"]
+                              and s[kind]["reason"] != "missing_reference") for kind in ("short", "long")}
+    return {"split": job.split, "sequence": job.sequence, "frames": len(rows), "computed": len(pending),
+            "skipped": len(rows) - len(pending), "failed_pairs": failed_pairs,
+            "seconds": round(time.perf_counter() - t_start, 3), "frame_ms": frame_ms}
+
+
+# ----------------------------------------------------------------------------------------------- driver
+def _prune(out: Path, manifests: dict[str, dict[str, list[FrameRow]]]) -> int:
+    """Remove mask files and stats of splits/sequences/frames that are not in the manifests."""
+    removed = 0
+    for kind in KINDS:
+        root = out / kind
+        if not root.is_dir():
+            continue
+        for split_dir in [p for p in root.iterdir() if p.is_dir()]:
+            seqs = manifests.get(split_dir.name)
+            if seqs is None:
+                shutil.rmtree(split_dir)
+                removed += 1
+                continue
+            for seq_dir in [p for p in split_dir.iterdir() if p.is_dir()]:
+                if seq_dir.name not in seqs:
+                    shutil.rmtree(seq_dir)
+                    removed += 1
+                    continue
+                want = {f"{r.frame:07d}.png" for r in seqs[seq_dir.name]}
+                for png in seq_dir.glob("*.png"):
+                    if png.name not in want:
+                        png.unlink()
+                        removed += 1
+    stats = out / "stats"
+    if stats.is_dir():
+        for split_dir in [p for p in stats.iterdir() if p.is_dir()]:
+            seqs = manifests.get(split_dir.name)
+            for f in split_dir.glob("*.json"):
+                if seqs is None or f.stem not in seqs:
+                    f.unlink()
+                    removed += 1
+    return removed
+
+
+def prepare_output(out: Path, params: StageParams) -> None:
+    """Wipe the outputs of another fingerprint, remove temporaries of a killed run, write the fingerprint."""
+    fp = params.fingerprint()
+    fp_file = out / "fingerprint.json"
+    try:
+        old = json.loads(fp_file.read_text()).get("hash")
+    except (OSError, ValueError):
+        old = None
+    if old != fp["hash"]:
+        wiped = [d for d in (*KINDS, "stats") if (out / d).exists()]
+        if wiped:
+            log.info("mask parameters changed (fingerprint %s -> %s): removing %s", old, fp["hash"], wiped)
+        for d in wiped:
+            shutil.rmtree(out / d)
+        (out / "summary.json").unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    n = clean_stale_tmp(out)
+    if n:
+        log.info("removed %d temporary files of an interrupted run", n)
+    atomic_write_json(fp_file, fp)
+
+
+@contextmanager
+def parallel_backend(backend: str, n_jobs: int, scheduler: Optional[str] = None) -> Iterator[None]:
+    """joblib backend context: local processes/threads, or a Dask distributed client (an optional extra)."""
+    import joblib
+
+    if backend not in BACKENDS:
+        raise ConfigError(f"masks.backend: {backend!r} is not one of {BACKENDS}")
+    if backend != "dask":
+        extra = {"inner_max_num_threads": 1} if backend == "loky" else {}  # one BLAS/OpenMP thread per worker
+        with joblib.parallel_config(backend=backend, **extra):
+            yield
+        return
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise ConfigError("masks.backend=dask needs the dask extra: pip install -e '.[dask]'") from exc
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=max(1, n_jobs), threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        log.info("dask scheduler %s (%d workers)", client.scheduler.address,
+                 len(client.scheduler_info().get("workers", {})))
+        with joblib.parallel_config(backend="dask"):
+            yield
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_jobs(jobs: Sequence[SeqJob], params: StageParams, n_jobs: int, backend: str = "loky",
+             scheduler: Optional[str] = None, progress: bool = True) -> list[dict]:
+    """Run ``process_sequence`` over ``jobs`` in parallel with a progress bar; returns the job summaries."""
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+
+    # longest sequences first: with few workers the last job decides the wall time
+    order = sorted(jobs, key=lambda j: -len(j.frames))
+    total = sum(len(j.frames) for j in order)
+    results: list[dict] = []
+    with parallel_backend(backend, n_jobs, scheduler), \
+            tqdm(total=total, unit="frame", desc="masks", disable=not progress) as bar:
+        par = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        for res in par(delayed(process_sequence)(j, params) for j in order):
+            results.append(res)
+            bar.update(res["frames"])
+    return sorted(results, key=lambda r: (r["split"], r["sequence"]))
+
+
+def run(cfg: DictConfig) -> dict:
+    """The stage: masks for every frame of every split in ``data.splits``; returns the summary."""
+    params = params_from_cfg(cfg)
+    out = Path(cfg.masks.out_dir)
+    interim = Path(cfg.data.interim_dir)
+    manifests = {split: read_manifest(interim / split / "manifest.csv") for split in cfg.data.splits}
+    prepare_output(out, params)
+    removed = _prune(out, manifests)
+    if removed:
+        log.info("removed %d stale mask files/folders (not in the manifests)", removed)
+    jobs = [SeqJob(split, seq, tuple(rows), str(out)) for split, seqs in manifests.items()
+            for seq, rows in seqs.items()]
+    n_jobs = int(cfg.masks.n_jobs)
+    log.info("masks: %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", len(jobs),
+             sum(len(j.frames) for j in jobs), n_jobs, cfg.masks.backend, params.fingerprint()["hash"])
+    results = run_jobs(jobs, params, n_jobs, str(cfg.masks.backend), cfg.masks.dask_scheduler)
+    summary = {"fingerprint": params.fingerprint()["hash"],
+               "frames": sum(r["frames"] for r in results), "computed": sum(r["computed"] for r in results),
+               "skipped": sum(r["skipped"] for r in results),
+               "failed_pairs": {k: sum(r["failed_pairs"][k] for r in results) for k in ("short", "long")},
+               "sequences": [{k: v for k, v in r.items() if k != "frame_ms"} for r in results]}
+    atomic_write_json(out / "summary.json", summary)
+    log.info("masks: %d frames (%d computed, %d already done), failed pairs short=%d long=%d -> %s",
+             summary["frames"], summary["computed"], summary["skipped"], summary["failed_pairs"]["short"],
+             summary["failed_pairs"]["long"], out)
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_stage("pipeline.masks", __doc__.split("\n\n")[0], run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

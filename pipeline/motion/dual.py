@@ -1,0 +1,125 @@
+"""Dual-interval motion mask: Algorithm 1 of the paper, Step 2 and Step 3, literally.
+
+    D_s = Threshold(GaussianBlur(Delta_{t,short}, blur x blur), tau_s)
+    D_l = Open(Threshold(Delta_{t,long}, tau_l), K_open)
+    M   = Close(D_s AND D_l, K_close)
+
+``Threshold(x, tau)`` is OpenCV's THRESH_BINARY: a pixel is set when x > tau (strictly). Masks are uint8 0/255.
+A missing difference (no frame t-k, or a failed homography) is ``None`` and gives an all-zero mask for that
+interval, hence an all-zero dual mask.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import cv2
+import numpy as np
+
+from pipeline.motion.gmc import HomographyResult, compensated_diff
+
+KERNEL_SHAPES = {"ellipse": cv2.MORPH_ELLIPSE, "rect": cv2.MORPH_RECT, "cross": cv2.MORPH_CROSS}
+
+
+@dataclass(frozen=True)
+class MaskParams:
+    """Thresholds and kernels of Algorithm 1 (plain values; build it from config with ``MaskParams(**d)``)."""
+
+    tau_s: float = 12
+    tau_l: float = 25
+    blur_ksize: int = 5
+    open_ksize: int = 3
+    close_ksize: int = 7
+    kernel_shape: str = "ellipse"
+
+    def __post_init__(self) -> None:
+        if not self.tau_l > self.tau_s:
+            raise ValueError(f"tau_l ({self.tau_l}) must be greater than tau_s ({self.tau_s}) (paper Sec. III-C)")
+        if self.blur_ksize < 1 or self.blur_ksize % 2 == 0:
+            raise ValueError(f"blur_ksize must be a positive odd integer, got {self.blur_ksize}")
+        for name in ("open_ksize", "close_ksize"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.kernel_shape not in KERNEL_SHAPES:
+            raise ValueError(f"kernel_shape must be one of {sorted(KERNEL_SHAPES)}, got {self.kernel_shape!r}")
+
+    def kernel(self, size: int) -> np.ndarray:
+        """Structuring element of ``size`` in the configured shape."""
+        return cv2.getStructuringElement(KERNEL_SHAPES[self.kernel_shape], (int(size), int(size)))
+
+
+@dataclass(frozen=True, eq=False)
+class MotionMasks:
+    """The three masks of one frame (uint8, 0/255, same size)."""
+
+    short: np.ndarray
+    long: np.ndarray
+    dual: np.ndarray
+
+    @staticmethod
+    def zeros(shape: tuple[int, int]) -> "MotionMasks":
+        """All-zero masks (a frame with neither reference)."""
+        z = np.zeros(shape, np.uint8)
+        return MotionMasks(z, z.copy(), z.copy())
+
+
+def short_mask(diff: Optional[np.ndarray], params: MaskParams, shape: tuple[int, int]) -> np.ndarray:
+    """D_s: Gaussian blur then the low threshold tau_s."""
+    if diff is None:
+        return np.zeros(shape, np.uint8)
+    k = int(params.blur_ksize)
+    blurred = cv2.GaussianBlur(diff, (k, k), 0)
+    return cv2.threshold(blurred, float(params.tau_s), 255, cv2.THRESH_BINARY)[1]
+
+
+def long_mask(diff: Optional[np.ndarray], params: MaskParams, shape: tuple[int, int]) -> np.ndarray:
+    """D_l: the strict threshold tau_l then a morphological opening."""
+    if diff is None:
+        return np.zeros(shape, np.uint8)
+    raw = cv2.threshold(diff, float(params.tau_l), 255, cv2.THRESH_BINARY)[1]
+    return cv2.morphologyEx(raw, cv2.MORPH_OPEN, params.kernel(params.open_ksize))
+
+
+def dual_interval_mask(
+    diff_short: Optional[np.ndarray],
+    diff_long: Optional[np.ndarray],
+    params: MaskParams,
+    shape: Optional[tuple[int, int]] = None,
+) -> MotionMasks:
+    """Algorithm 1, Steps 2-3: short, long and fused (AND then close) masks from the compensated differences.
+
+    ``diff_short``/``diff_long`` are Delta_{t,short} and Delta_{t,long} (uint8, frame t's size) or ``None``
+    where that interval has no usable reference; ``shape`` is needed only when both are ``None``.
+    """
+    present = [d for d in (diff_short, diff_long) if d is not None]
+    if shape is None:
+        if not present:
+            raise ValueError("dual_interval_mask: both differences are missing; pass shape=(h, w)")
+        shape = present[0].shape
+    for d in present:
+        if d.dtype != np.uint8 or d.shape != tuple(shape):
+            raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
+    d_s = short_mask(diff_short, params, shape)
+    d_l = long_mask(diff_long, params, shape)
+    if diff_short is None or diff_long is None:
+        return MotionMasks(d_s, d_l, np.zeros(shape, np.uint8))
+    inter = cv2.bitwise_and(d_s, d_l)
+    fused = cv2.morphologyEx(inter, cv2.MORPH_CLOSE, params.kernel(params.close_ksize))
+    return MotionMasks(d_s, d_l, fused)
+
+
+def masks_from_pairs(
+    cur: np.ndarray,
+    short: Optional[tuple[np.ndarray, HomographyResult]],
+    long: Optional[tuple[np.ndarray, HomographyResult]],
+    params: MaskParams,
+) -> MotionMasks:
+    """Algorithm 1 from the homographies: warp each reference (grey frame, its result) into ``cur``'s
+    coordinates, take the compensated difference and fuse. A missing pair or a failed result gives the zero
+    mask of that interval."""
+    def diff(pair: Optional[tuple[np.ndarray, HomographyResult]]) -> Optional[np.ndarray]:
+        if pair is None or not pair[1].ok:
+            return None
+        return compensated_diff(cur, pair[0], pair[1].H)
+
+    return dual_interval_mask(diff(short), diff(long), params, cur.shape)
