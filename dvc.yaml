@@ -87,6 +87,43 @@ stages:
         - ${train.out_dir}/${key}:
             persist: true
 
+  evaluate:  # val mAP50/mAP50-95, P/R at max-F1, params/GFLOPs, faster-coco-eval cross-check (+ online-mask mAP for dual_mga)
+    foreach: ${ablation.variants}
+    do:
+      cmd: python -m pipeline.evaluate --variant ${key}
+      deps:
+        - pipeline/evaluate.py
+        - pipeline/pack.py      # pack_arrays: the online-mask val set is packed exactly as pack does
+        - pipeline/stream.py    # make_frontend: the online ORB cascade as the drone runs it
+        - pipeline/yolo
+        - pipeline/motion
+        - ${train.out_dir}/${key}/weights/best.pt
+        - ${train.out_dir}/${key}/data.yaml
+        - data/packed/${item.mask}
+        - ${data.interim_dir}   # val manifest (online replay), ignored.json (coco_*_ignore)
+        - ${data.raw_dir}       # val frames for the online front end
+      params:
+        - seed
+        - profile
+        - data.source
+        - data.raw_dir
+        - train.epochs
+        - train.imgsz
+        - train.batch
+        - train.device
+        - masks
+        - evaluate
+        - ablation.variants.${key}
+      metrics:
+        - ${evaluate.metrics_dir}/${key}.json:
+            cache: false
+      plots:
+        - ${evaluate.metrics_dir}/${key}_pr.json:
+            cache: false
+            x: recall
+            y: precision
+            title: PR curve at IoU 0.5 (class mean)
+
   export:  # trained weights -> ONNX (+ TensorRT FP16 engine where tensorrt and a GPU exist), parity-checked against PyTorch
     foreach: ${export.variants}
     do:
@@ -131,3 +168,47 @@ stages:
     outs:
       - ${export.latency_dir}:
           cache: false  # small JSON files, committed: pipeline/report.py renders them
+
+  report:  # paper tables beside the paper's numbers + Figs. 3, 4, 5 and training curves
+    cmd: python -m pipeline.report
+    deps:
+      - pipeline/report.py
+      - pipeline/paper.py
+      - pipeline/evaluate.py    # hardware_string, parse_packed_name
+      - pipeline/yolo/infer.py  # qualitative figure (rgb vs dual_mga predictions)
+      - ${evaluate.metrics_dir} # every evaluate@<variant> metrics + PR file (DVC links the stages through it)
+      - ${train.out_dir}        # results.csv (training curves), best.pt + data.yaml (qualitative)
+      - ${data.interim_dir}     # val manifest (mask figure frame)
+      - ${masks.out_dir}        # short/long/dual val masks (Fig. 3)
+      - data/packed/dual        # val images (Fig. 4)
+      - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
+    params:
+      - profile
+      - data.source
+      - data.raw_dir
+      - data.interim_dir
+      - train.epochs
+      - train.imgsz
+      - train.device
+      - train.out_dir
+      - masks.out_dir
+      - masks.intervals
+      - ablation.variants
+      - evaluate
+      - export.latency_dir
+    outs:
+      - reports/tables.md:
+          cache: false
+      - reports/figures:
+          cache: false
+
+# Fig. 5 of the paper as one DVC plot (`dvc plots show`)
+plots:
+  - pr_curves_fig5:
+      template: linear
+      title: "Fig. 5: PR curves at IoU 0.5 (rgb, dual_mga_uniform_pad, dual_mga)"
+      x: recall
+      y:
+        reports/metrics/rgb_pr.json: precision
+        reports/metrics/dual_mga_uniform_pad_pr.json: precision
+        reports/metrics/dual_mga_pr.json: precision
