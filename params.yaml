@@ -65,6 +65,7 @@ train:
   batch: 8
   imgsz: 320
   optimizer: AdamW
+  warmup_epochs: 1.0
   lr0: 0.002
   device: cpu
   workers: 2

@@ -33,7 +33,7 @@ PACKED_DIR = Path("data/packed")  # same contract as pipeline.pack.PACKED_DIR (n
 RECORD_VERSION = 1  # bump when the meaning of a run changes, so old unfinished runs are not resumed
 # train.* keys passed to ultralytics unchanged (the rest of train.* is ours: out_dir).
 TRAIN_KEYS = (
-    "epochs", "batch", "imgsz", "optimizer", "lr0", "device", "workers", "close_mosaic", "mosaic",
+    "epochs", "batch", "imgsz", "optimizer", "lr0", "warmup_epochs", "device", "workers", "close_mosaic", "mosaic",
     "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience", "plots",
 )
 

@@ -3,6 +3,7 @@ epochs: 15                     # epochs per variant
 batch: 8                       # images per batch (paper: 8)
 imgsz: 320                     # training and packing size (long side); paper: 640
 optimizer: AdamW               # explicit optimizer (`auto` ignores lr0)
+warmup_epochs: 1.0   # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
 lr0: 0.002                     # initial learning rate
 device: cpu                    # torch device: cpu | 0 | 0,1 ...
 workers: 2                     # dataloader workers
