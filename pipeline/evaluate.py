@@ -43,7 +43,6 @@ import json
 import logging
 import math
 import os
-import platform
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -53,6 +52,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from pipeline.config import DataError, run_stage, variant as get_variant
+from pipeline.env import cpu_model
 from pipeline.io import atomic_write_json
 
 log = logging.getLogger("pipeline.evaluate")
@@ -252,15 +252,7 @@ def pr_rows(px: np.ndarray, prec_values: np.ndarray, points: int = PR_POINTS) ->
 
 def hardware_string(device: str) -> str:
     """CPU model (``/proc/cpuinfo``, else ``platform``), core count, and the torch device it ran on."""
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    cpu = cpu or platform.processor() or platform.machine() or "unknown CPU"
+    cpu = cpu_model()
     dev = str(device)
     try:
         import torch

@@ -58,6 +58,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.env import cpu_model
 from pipeline.io import atomic_write_json
 from pipeline.stream import make_frontend, mask_params, stats
 
@@ -183,14 +184,7 @@ def schedule(frames: Sequence[Frame], long: int, warmup: int, timed: int) -> Ite
 
 def hardware() -> dict[str, Any]:
     """CPU model, threads, GPU (if any), platform."""
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     gpu = None
     try:
         import torch
@@ -204,7 +198,7 @@ def hardware() -> dict[str, Any]:
         load = [round(x, 2) for x in os.getloadavg()]
     except OSError:
         load = None
-    return {"cpu": cpu or platform.processor() or platform.machine(), "cpu_threads": os.cpu_count(),
+    return {"cpu": cpu, "cpu_threads": os.cpu_count(),
             "torch_threads": torch_threads, "gpu": gpu, "platform": platform.platform(), "load_avg": load}
 
 

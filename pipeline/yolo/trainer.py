@@ -46,6 +46,17 @@ class _VariantModelMixin:
     variant: dict[str, Any]
     mga_hidden: int
 
+    def __init__(
+        self,
+        cfg: Any = DEFAULT_CFG,
+        overrides: dict[str, Any] | None = None,
+        _callbacks: dict | None = None,
+        variant: Mapping[str, Any] | None = None,
+        mga_hidden: int | None = None,
+    ) -> None:
+        super().__init__(cfg, overrides, _callbacks)
+        self._init_variant(variant, mga_hidden)
+
     def _init_variant(self, variant: Mapping[str, Any] | None, mga_hidden: int | None) -> None:
         """Use the given variant, else the one recorded in the run directory (the resume path)."""
         record = read_run_record(self.save_dir) if variant is None or mga_hidden is None else None
@@ -87,16 +98,6 @@ class MotionTrainer(_VariantModelMixin, DetectionTrainer):
         mga_hidden: hidden width of the MGA conv; None = from ``variant.yaml`` (default 16).
     """
 
-    def __init__(
-        self,
-        cfg: Any = DEFAULT_CFG,
-        overrides: dict[str, Any] | None = None,
-        _callbacks: dict | None = None,
-        variant: Mapping[str, Any] | None = None,
-        mga_hidden: int | None = None,
-    ) -> None:
-        super().__init__(cfg, overrides, _callbacks)
-        self._init_variant(variant, mga_hidden)
 
     def build_dataset(self, img_path: str, mode: str = "train", batch: int | None = None):
         """Stock arguments (rect batches for val), channel-aware dataset."""
@@ -163,16 +164,8 @@ class MotionRTDETRTrainer(_VariantModelMixin, RTDETRTrainer):
     and validator are kept unchanged.
     """
 
-    def __init__(
-        self,
-        cfg: Any = DEFAULT_CFG,
-        overrides: dict[str, Any] | None = None,
-        _callbacks: dict | None = None,
-        variant: Mapping[str, Any] | None = None,
-        mga_hidden: int | None = None,
-    ) -> None:
-        super().__init__(cfg, overrides, _callbacks)
-        self._init_variant(variant, mga_hidden)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
         if int(self.variant.get("channels", 3)) != 3:
             raise ValueError(f"RT-DETR peers are RGB only (channels 3), got {self.variant}")
 
