@@ -62,7 +62,7 @@ model:
   nc: 10
 train:
   epochs: 15
-  batch: 8
+  batch: 4
   imgsz: 320
   optimizer: AdamW
   warmup_epochs: 1.0

@@ -1,6 +1,6 @@
 # Training schedule of the demo profile (CPU, from scratch); see DESIGN.md for the sizing measurements.
 epochs: 15                     # epochs per variant
-batch: 8                       # images per batch (paper: 8)
+batch: 4                       # images per batch (paper: 8; 4 doubles the optimiser steps of a 15-epoch CPU run)
 imgsz: 320                     # training and packing size (long side); paper: 640
 optimizer: AdamW               # explicit optimizer (`auto` ignores lr0)
 warmup_epochs: 1.0   # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
