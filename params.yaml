@@ -14,13 +14,15 @@ synth:
   height: 360
   frames: 30
   train_sequences: 6
-  val_sequences: 2
+  val_sequences: 3
   targets:
   - 8
   - 14
   clutter:
   - 8
   - 14
+  classes:
+  - 4
   target_size:
   - 6
   - 60
@@ -61,15 +63,15 @@ model:
   mga_hidden: 16
   nc: 10
 train:
-  epochs: 15
-  batch: 4
+  epochs: 20
+  batch: 8
   imgsz: 320
   optimizer: AdamW
   warmup_epochs: 1.0
   lr0: 0.002
   device: cpu
   workers: 2
-  close_mosaic: 3
+  close_mosaic: 5
   mosaic: 1.0
   hsv_h: 0.015
   hsv_s: 0.7

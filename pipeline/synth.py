@@ -94,6 +94,7 @@ class SynthParams:
     noise_sigma: float = 2.0
     flicker: float = 0.04
     jitter_px: float = 2.0
+    classes: tuple[int, ...] = tuple(range(1, 11))  # VisDrone categories that targets and clutter are drawn from
 
     @classmethod
     def from_mapping(cls, params: Mapping[str, Any]) -> "SynthParams":
@@ -122,9 +123,12 @@ class SynthParams:
             target_size=pair("target_size", float), speed=pair("speed", float),
             jpeg_quality=int(params.get("jpeg_quality", 90)), noise_sigma=float(params.get("noise_sigma", 2.0)),
             flicker=float(params.get("flicker", 0.04)), jitter_px=float(params.get("jitter_px", 2.0)),
+            classes=tuple(int(c) for c in params.get("classes", range(1, 11))),
         )
         if p.width < 32 or p.height < 32:
             raise ConfigError(f"synth.width/height: at least 32x32, got {p.width}x{p.height}")
+        if not p.classes or any(c not in _CLASSES for c in p.classes):
+            raise ConfigError(f"synth.classes: a non-empty list of VisDrone categories 1..10, got {list(p.classes)}")
         if p.frames < 1:
             raise ConfigError(f"synth.frames: at least 1, got {p.frames}")
         if p.target_size[0] < 2:
@@ -519,7 +523,7 @@ class _SceneBuilder:
         if other:
             cat, spec = 11, _OTHER
         else:
-            cats = list(_CLASSES)
+            cats = list(self.p.classes)
             w = np.array([_CLASSES[c][0] for c in cats])
             cat = cats[int(self.rng.choice(len(cats), p=w / w.sum()))]
             spec = _CLASSES[cat]

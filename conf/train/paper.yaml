@@ -3,7 +3,7 @@ epochs: 300                    # epochs per variant
 batch: 8                       # images per batch (paper: 8)
 imgsz: 640                     # training and packing size (long side); paper: 640
 optimizer: SGD                 # explicit optimizer (`auto` ignores lr0)
-warmup_epochs: 3.0   # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
+warmup_epochs: 3.0             # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
 lr0: 0.01                      # initial learning rate
 device: "0"                   # torch device: cpu | 0 | 0,1 ...
 workers: 8                     # dataloader workers

@@ -3,7 +3,7 @@ epochs: 1                      # epochs per variant
 batch: 4                       # images per batch (paper: 8)
 imgsz: 128                     # training and packing size (long side); paper: 640
 optimizer: AdamW               # explicit optimizer (`auto` ignores lr0)
-warmup_epochs: 0.0   # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
+warmup_epochs: 0.0             # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
 lr0: 0.002                     # initial learning rate
 device: cpu                    # torch device: cpu | 0 | 0,1 ...
 workers: 0                     # dataloader workers
