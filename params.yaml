@@ -24,8 +24,8 @@ synth:
   classes:
   - 4
   target_size:
-  - 6
-  - 60
+  - 12
+  - 120
   speed:
   - 0.3
   - 8.0
