@@ -229,7 +229,8 @@ def write_markdown(doc: dict, path: Path) -> None:
          f"Machine: {doc['machine']['cpu']} ({doc['machine']['cpus']} logical CPUs, shared), Python "
          f"{doc['machine']['python']}, OpenCV {doc['machine']['opencv']}; 1-min load average "
          f"{doc['machine'].get('loadavg_1min_start', float('nan')):.1f} at the start and "
-         f"{doc['machine'].get('loadavg_1min_end', float('nan')):.1f} at the end (other work shared the CPUs); "
+         f"{doc['machine'].get('loadavg_1min_end', float('nan')):.1f} at the end (a load above the CPU count means other "
+         "work shared the CPUs); "
          "OpenCV pinned to 1 thread; medians over "
          f"frames with both references. Synthetic frames from `{doc['generator']}`. Measured in one run of "
          "`python -m pipeline.bench motion`.", "",
