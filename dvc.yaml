@@ -1,10 +1,15 @@
 # The DAG from raw video to the paper's tables. Every stage is one module: `python -m pipeline.<stage> --help`.
-# Stages read only params.yaml (composed from conf/ by `python -m pipeline.compose` or `dvc exp run -S ...`).
+# Stages read only params.yaml (composed from conf/ by `python -m pipeline.compose` or `dvc exp run -S ...`) and talk
+# to each other only through files (pipeline/contracts.py, docs/contracts.md). Each stage's `deps` list its own
+# module plus the project modules it imports (tests/test_architecture.py checks them against the imports).
 stages:
   synth:  # embedded default data: synthetic drone video in the VisDrone2019-VID layout (no-op for real data)
     cmd: python -m pipeline.synth
     deps:
       - pipeline/synth.py
+      - pipeline/scene.py
+      - pipeline/config.py
+      - pipeline/io.py
     params:
       - seed
       - data.source
@@ -12,10 +17,15 @@ stages:
     outs:
       - ${synth.out_dir}
 
-  ingest:  # VisDrone-VID folders or zips -> per-split frame manifest, YOLO labels, ignored regions, summary
+  ingest:  # VisDrone-VID folders or zips -> per-split frame manifest, YOLO labels, tracks, ignored regions, summary
     cmd: python -m pipeline.ingest
     deps:
       - pipeline/ingest.py
+      - pipeline/visdrone.py
+      - pipeline/archive.py
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/io.py
       - ${data.raw_dir}
     params:
       - data.raw_dir
@@ -29,26 +39,17 @@ stages:
     cmd: python -m pipeline.masks
     deps:
       - pipeline/masks.py
+      - pipeline/frontends.py
       - pipeline/motion
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/io.py
       - ${data.interim_dir}
       - ${data.raw_dir}
     params:
       - seed
       - data.splits
-      - masks.out_dir
-      - masks.intervals
-      - masks.features
-      - masks.max_features
-      - masks.ratio
-      - masks.ransac_reproj_px
-      - masks.min_inliers
-      - masks.max_side
-      - masks.tau_s
-      - masks.tau_l
-      - masks.blur_ksize
-      - masks.open_ksize
-      - masks.close_ksize
-      - masks.kernel_shape
+      - masks
     outs:
       - ${masks.out_dir}:
           persist: true
@@ -62,13 +63,39 @@ stages:
       cmd: python -m pipeline.pack --kind ${item}
       deps:
         - pipeline/pack.py
+        - pipeline/contracts.py
+        - pipeline/config.py
+        - pipeline/io.py
         - ${data.interim_dir}
         - ${masks.out_dir}/${item}
       params:
         - train.imgsz
+        - data.packed_dir
       outs:
-        - data/packed/${item}:
+        - ${data.packed_dir}/${item}:
             persist: true
+
+  online_masks:  # the val set re-packed with the online front end's dual masks, one set per long mode (asymmetric paradigm)
+    foreach: ${evaluate.online_modes}
+    do:
+      cmd: python -m pipeline.online_masks --mode ${item}
+      deps:
+        - pipeline/online_masks.py
+        - pipeline/frontends.py
+        - pipeline/motion
+        - pipeline/contracts.py
+        - pipeline/config.py
+        - pipeline/io.py
+        - ${data.interim_dir}
+        - ${data.raw_dir}
+        - ${masks.out_dir}/dual
+      params:
+        - seed
+        - masks
+        - train.imgsz
+        - data.packed_dir
+      outs:
+        - ${data.packed_dir}/dual_online_${item}
 
   train:  # one ablation variant, from scratch, ultralytics trainer subclass (resumes an interrupted run)
     foreach: ${ablation.variants}
@@ -77,7 +104,10 @@ stages:
       deps:
         - pipeline/train.py
         - pipeline/yolo
-        - data/packed/${item.mask}
+        - pipeline/contracts.py
+        - pipeline/config.py
+        - pipeline/io.py
+        - ${data.packed_dir}/${item.mask}
       params:
         - seed
         - model
@@ -87,21 +117,22 @@ stages:
         - ${train.out_dir}/${key}:
             persist: true
 
-  evaluate:  # val mAP50/mAP50-95, P/R at max-F1, params/GFLOPs, faster-coco-eval cross-check (+ online-mask mAP for dual_mga)
+  evaluate:  # val mAP50/mAP50-95, P/R at max-F1, params/GFLOPs, faster-coco-eval cross-check, qualitative detections
     foreach: ${ablation.variants}
     do:
       cmd: python -m pipeline.evaluate --variant ${key}
       deps:
         - pipeline/evaluate.py
-        - pipeline/pack.py      # pack_arrays: the online-mask val set is packed exactly as pack does
-        - pipeline/stream.py    # make_frontend: the online ORB cascade as the drone runs it
+        - pipeline/scoring.py
         - pipeline/yolo
-        - pipeline/motion
+        - pipeline/contracts.py
+        - pipeline/config.py
+        - pipeline/env.py
+        - pipeline/io.py
         - ${train.out_dir}/${key}/weights/best.pt
         - ${train.out_dir}/${key}/data.yaml
-        - data/packed/${item.mask}
-        - ${data.interim_dir}   # val manifest (online replay), ignored.json (coco_*_ignore)
-        - ${data.raw_dir}       # val frames for the online front end
+        - ${data.packed_dir}/${item.mask}
+        - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
       params:
         - seed
         - profile
@@ -111,18 +142,49 @@ stages:
         - train.imgsz
         - train.batch
         - train.device
-        - masks
+        - masks.intervals
         - evaluate
         - ablation.variants.${key}
       metrics:
         - ${evaluate.metrics_dir}/${key}.json:
             cache: false
       plots:
-        - ${evaluate.metrics_dir}/${key}_pr.json:
+        - ${evaluate.metrics_dir}/pr/${key}.json:
             cache: false
             x: recall
             y: precision
             title: PR curve at IoU 0.5 (class mean)
+      outs:
+        - ${evaluate.metrics_dir}/info/${key}.json:
+            cache: false
+        - ${evaluate.metrics_dir}/detections/${key}.json:
+            cache: false
+
+  evaluate_online:  # a variant scored on the online front end's val masks of one long mode
+    matrix:
+      variant: ${evaluate.online_variants}
+      mode: ${evaluate.online_modes}
+    cmd: python -m pipeline.evaluate --variant ${item.variant} --online ${item.mode}
+    deps:
+      - pipeline/evaluate.py
+      - pipeline/scoring.py
+      - pipeline/yolo
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/env.py
+      - pipeline/io.py
+      - ${train.out_dir}/${item.variant}/weights/best.pt
+      - ${train.out_dir}/${item.variant}/data.yaml
+      - ${data.packed_dir}/dual_online_${item.mode}
+    params:
+      - train.imgsz
+      - train.batch
+      - train.device
+      - evaluate
+      - ablation.variants
+    metrics:
+      - ${evaluate.metrics_dir}/online/${item.variant}/${item.mode}.json:
+          cache: false
 
   export:  # trained weights -> ONNX (+ TensorRT FP16 engine where tensorrt and a GPU exist), parity-checked against PyTorch
     foreach: ${export.variants}
@@ -130,31 +192,37 @@ stages:
       cmd: python -m pipeline.export --variant ${item}
       deps:
         - pipeline/export.py
+        - pipeline/scoring.py
         - pipeline/yolo
-        # the parity inputs are the run's val images (data.yaml -> data/packed/<mask>/images/val); they are covered
-        # through best.pt: train@<variant> depends on data/packed/<mask>
+        - pipeline/contracts.py
+        - pipeline/config.py
+        - pipeline/env.py
+        - pipeline/io.py
+        # the parity inputs are the run's val images (data.yaml -> <data.packed_dir>/<mask>/images/val); they are
+        # covered through best.pt: train@<variant> depends on the packed data
         - ${train.out_dir}/${item}/weights/best.pt
         - ${train.out_dir}/${item}/data.yaml
       params:
         - train.imgsz
-        - export.opset
-        - export.dynamic
-        - export.parity_atol
-        - export.parity_frames
-        - export.tensorrt_half
+        - export
         - evaluate.conf
         - evaluate.iou
         - evaluate.max_det
       outs:
         - ${export.out_dir}/${item}
 
-  latency:  # per-frame median/p95 of ORB and SIFT front ends, detector per backend, end to end; rgb vs dual_mga in one run
+  latency:  # per-frame median/p95 of the online and offline front ends, detector per backend, end to end; rgb vs dual_mga in one run
     cmd: python -m pipeline.latency
     deps:
       - pipeline/latency.py
-      - pipeline/stream.py
+      - pipeline/frontends.py
       - pipeline/motion
       - pipeline/yolo
+      - pipeline/timing.py
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/env.py
+      - pipeline/io.py
       - ${export.out_dir}
       - ${data.interim_dir}
       - ${data.raw_dir}
@@ -162,26 +230,52 @@ stages:
       - seed
       - masks
       - evaluate.iou
-      - export.variants
-      - export.latency_frames
-      - export.latency_warmup
+      - export
     outs:
       - ${export.latency_dir}:
           cache: false  # small JSON files, committed: pipeline/report.py renders them
 
-  report:  # paper tables beside the paper's numbers + Figs. 3, 4, 5 and training curves
+  report:  # reports/tables.md: the paper's tables beside the paper's numbers
     cmd: python -m pipeline.report
     deps:
       - pipeline/report.py
+      - pipeline/results.py
       - pipeline/paper.py
-      - pipeline/evaluate.py    # hardware_string, parse_packed_name
-      - pipeline/yolo/infer.py  # qualitative figure (rgb vs dual_mga predictions)
-      - ${evaluate.metrics_dir} # every evaluate@<variant> metrics + PR file (DVC links the stages through it)
-      - ${train.out_dir}        # results.csv (training curves), best.pt + data.yaml (qualitative)
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/env.py
+      - pipeline/io.py
+      - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
+      - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
+    params:
+      - profile
+      - data.source
+      - data.raw_dir
+      - train.epochs
+      - train.imgsz
+      - train.device
+      - ablation.variants
+      - evaluate
+      - export.latency_dir
+    outs:
+      - reports/tables.md:
+          cache: false
+
+  figures:  # Figs. 3, 4, 5 and the training curves (no inference: evaluate wrote the detections)
+    cmd: python -m pipeline.figures
+    deps:
+      - pipeline/figures.py
+      - pipeline/results.py
+      - pipeline/scoring.py
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/env.py
+      - pipeline/io.py
+      - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames
+      - ${train.out_dir}        # results.csv (training curves), data.yaml of dual_mga (its val images)
       - ${data.interim_dir}     # val manifest (mask figure frame)
       - ${masks.out_dir}        # short/long/dual val masks (Fig. 3)
-      - data/packed/dual        # val images (Fig. 4)
-      - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
+      - ${data.packed_dir}/dual # val images (Fig. 4)
     params:
       - profile
       - data.source
@@ -195,10 +289,7 @@ stages:
       - masks.intervals
       - ablation.variants
       - evaluate
-      - export.latency_dir
     outs:
-      - reports/tables.md:
-          cache: false
       - reports/figures:
           cache: false
 
@@ -209,6 +300,6 @@ plots:
       title: "Fig. 5: PR curves at IoU 0.5 (rgb, dual_mga_uniform_pad, dual_mga)"
       x: recall
       y:
-        reports/metrics/rgb_pr.json: precision
-        reports/metrics/dual_mga_uniform_pad_pr.json: precision
-        reports/metrics/dual_mga_pr.json: precision
+        reports/metrics/pr/rgb.json: precision
+        reports/metrics/pr/dual_mga_uniform_pad.json: precision
+        reports/metrics/pr/dual_mga.json: precision

@@ -1,6 +1,7 @@
 data:
   source: synthetic
   raw_dir: data/raw/synthetic
+  packed_dir: data/packed
   interim_dir: data/interim
   splits:
   - train
@@ -34,6 +35,7 @@ synth:
   flicker: 0.04
   jitter_px: 2.0
 masks:
+  mode: offline
   out_dir: data/masks
   intervals:
     short: 1
@@ -58,6 +60,7 @@ masks:
     max_features: 500
     orb_levels: 1
     window: 5
+    long_mode: cascade
 model:
   base: yolov8n
   mga_hidden: 16
@@ -122,7 +125,12 @@ evaluate:
   conf: 0.001
   iou: 0.7
   max_det: 1000
-  online_masks: true
+  online_variants:
+  - dual_mga
+  online_modes:
+  - cascade
+  qualitative_frames: 3
+  qualitative_conf: 0.25
   metrics_dir: reports/metrics
   crosscheck_tol: 0.01
   ignore_overlap: 0.5

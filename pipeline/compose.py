@@ -11,25 +11,10 @@ import logging
 from pathlib import Path
 from typing import Sequence
 
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
-
-from pipeline.config import PARAMS_FILE, setup_logging
+from pipeline.config import PARAMS_FILE, compose_params, setup_logging
 from pipeline.io import atomic_write_text
 
 log = logging.getLogger(__name__)
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-
-
-def compose_params(overrides: Sequence[str] = (), conf_dir: str | Path = CONF_DIR) -> str:
-    """Return the YAML text of conf/config.yaml composed with Hydra ``overrides`` and resolved.
-
-    This mirrors DVC's Hydra composition (``dvc exp run -S``): compose, resolve interpolations, dump.
-    """
-    with initialize_config_dir(config_dir=str(Path(conf_dir).resolve()), version_base=None):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    OmegaConf.resolve(cfg)
-    return OmegaConf.to_yaml(cfg)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -14,7 +14,21 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 PARAMS_FILE = "params.yaml"
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 log = logging.getLogger("pipeline")
+
+
+def compose_params(overrides: Sequence[str] = (), conf_dir: str | Path = CONF_DIR) -> str:
+    """The YAML text of conf/config.yaml composed with Hydra ``overrides`` and resolved.
+
+    This mirrors DVC's Hydra composition (``dvc exp run -S``): compose, resolve interpolations, dump.
+    """
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(Path(conf_dir).resolve()), version_base=None):
+        cfg = compose(config_name="config", overrides=list(overrides))
+    OmegaConf.resolve(cfg)
+    return OmegaConf.to_yaml(cfg)
 
 
 class ConfigError(ValueError):

@@ -4,7 +4,7 @@
     python -m pipeline.export                      # every variant in export.variants
 
 Input: ``<train.out_dir>/<variant>/weights/best.pt`` and the val images of the run's dataset yaml
-(``<train.out_dir>/<variant>/data.yaml``; fallback ``data/packed/<mask>/images/val``).
+(``<train.out_dir>/<variant>/data.yaml``, :func:`pipeline.contracts.run_val_images`).
 
 Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved into place whole):
 - ``model.onnx``: one input named ``images``, shape (1, C, imgsz, imgsz) with C = 4 (B, G, R, motion) for motion
@@ -44,72 +44,21 @@ from typing import Any, Sequence
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.env import versions
 from pipeline.io import atomic_write_json
+from pipeline.scoring import greedy_match
 
 log = logging.getLogger("pipeline.export")
 
 INPUT_NAME = "images"
 PREDICT_CONF = 0.25  # ultralytics' predict default, the stream's default operating point
 MATCH_IOU = 0.99  # two detections are "the same" at this IoU (and the same class)
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
 class ParityError(DataError):
     """The exported model does not reproduce the PyTorch outputs within the configured bound."""
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# helpers
-
-
-def versions() -> dict[str, str | None]:
-    """Versions of the runtimes involved (None where not installed)."""
-    out: dict[str, str | None] = {}
-    for mod in ("torch", "onnx", "onnxruntime", "ultralytics", "tensorrt"):
-        try:
-            out[mod] = __import__(mod).__version__
-        except Exception:  # noqa: BLE001  not installed or broken
-            out[mod] = None
-    return out
-
-
-def weights_path(cfg: DictConfig, name: str) -> Path:
-    """``<train.out_dir>/<variant>/weights/best.pt`` (DataError naming the stage to run when missing)."""
-    p = Path(cfg.train.out_dir) / name / "weights" / "best.pt"
-    if not p.is_file():
-        raise DataError(f"{p}: no trained weights for variant {name!r}; run `dvc repro train@{name}` first")
-    return p
-
-
-def parity_images(cfg: DictConfig, name: str, n: int) -> tuple[Path, list[Path]]:
-    """The first ``n`` val images (sorted by name) of the variant's run dataset, and the folder they are in."""
-    import yaml
-
-    v = get_variant(cfg, name)
-    run_yaml = Path(cfg.train.out_dir) / name / "data.yaml"
-    candidates: list[Path] = []
-    if run_yaml.is_file():
-        try:
-            d = yaml.safe_load(run_yaml.read_text()) or {}
-            root = Path(d.get("path", "."))
-            val = d.get("val")
-            for item in val if isinstance(val, list) else [val]:
-                if item:
-                    p = Path(item)
-                    candidates.append(p if p.is_absolute() else root / p)
-        except yaml.YAMLError as exc:
-            log.warning("%s: unreadable (%s); falling back to the packed data", run_yaml, exc)
-    candidates.append(Path("data/packed") / str(v.mask) / "images" / "val")
-    for folder in candidates:
-        if folder.is_dir():
-            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-            if files:
-                return folder, files[: max(1, int(n))]
-    raise DataError(
-        f"no val images for the parity check of {name!r} (looked in {[str(c) for c in candidates]}); "
-        f"run `dvc repro pack@{v.mask}`"
-    )
 
 
 def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -129,31 +78,11 @@ def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | Non
     return frame, np.ascontiguousarray(img[:, :, 3])
 
 
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pairwise IoU of xyxy boxes (N, 4) x (M, 4)."""
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = (rb - lt).clip(0).prod(2)
-    area = lambda x: (x[:, 2:] - x[:, :2]).clip(0).prod(1)  # noqa: E731
-    return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-9)
-
-
 def match_detections(a: Any, b: Any, iou: float = MATCH_IOU) -> int:
     """How many detections of ``a`` have a one-to-one partner in ``b`` with the same class and IoU >= ``iou``."""
     if len(a) == 0 or len(b) == 0:
         return 0
-    m = box_iou(a.boxes, b.boxes)
-    m[a.classes[:, None] != b.classes[None, :]] = 0
-    matched, used = 0, set()
-    for i in np.argsort(-a.scores, kind="stable"):
-        for j in np.argsort(-m[i], kind="stable"):
-            if m[i, j] < iou:
-                break
-            if j not in used:
-                used.add(int(j))
-                matched += 1
-                break
-    return matched
+    return len(greedy_match(a.boxes, b.boxes, iou, a.classes, b.classes))
 
 
 def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
@@ -221,16 +150,14 @@ def tensorrt_status() -> tuple[bool, str]:
 def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     """Export one variant (see the module docstring); returns the export.json record."""
     import pipeline.yolo  # noqa: F401  offline switches + MGA registration before ultralytics loads a checkpoint
-    import torch
-    from ultralytics import YOLO
-
+    from pipeline.yolo.exporter import export_onnx, set_torch_threads
     from pipeline.yolo.infer import load_detector
 
     v = get_variant(cfg, name)
     e = cfg.export
-    weights = weights_path(cfg, name)
+    weights = contracts.require_weights(cfg.train.out_dir, name)
     imgsz = int(cfg.train.imgsz)
-    torch.set_num_threads(os.cpu_count() or 1)
+    set_torch_threads(os.cpu_count() or 1)
     out = Path(e.out_dir) / name
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=out.parent))
@@ -239,11 +166,7 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         pt = tmp / "model.pt"
         shutil.copy2(weights, pt)
         log.info("%s: exporting %s to ONNX at %d px (opset %s)", name, weights, imgsz, e.opset)
-        f = YOLO(str(pt)).export(format="onnx", imgsz=imgsz, opset=int(e.opset), simplify=True,
-                                 dynamic=bool(e.dynamic), batch=1, device="cpu", verbose=False)
-        onnx_path = tmp / "model.onnx"
-        if Path(f).resolve() != onnx_path.resolve():
-            shutil.move(str(f), onnx_path)
+        onnx_path = export_onnx(pt, tmp / "model.onnx", imgsz, int(e.opset), bool(e.dynamic))
         info = ensure_input_name(onnx_path)
 
         ref = load_detector(pt, device="cpu")
@@ -251,7 +174,8 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         if ort_det.channels != int(v.channels) or ref.channels != int(v.channels):
             raise DataError(f"{name}: variant has {v.channels} channels but the model takes {ref.channels} "
                             f"(onnx {ort_det.channels}); retrain it (`dvc repro -f train@{name}`)")
-        folder, files = parity_images(cfg, name, int(e.parity_frames))
+        files = contracts.run_val_images(cfg.train.out_dir, name)[: max(1, int(e.parity_frames))]
+        folder = files[0].parent
         inputs = [read_packed(p, ref.channels) for p in files]
         ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
                (PREDICT_CONF, float(cfg.evaluate.iou), 300)]
@@ -304,21 +228,12 @@ def build_engine(pt: Path, tmp: Path, out: Path, imgsz: int, cfg: DictConfig, re
                  inputs: list[tuple[np.ndarray, np.ndarray | None]], ops: Sequence[tuple[float, float, int]]) -> Any:
     """TensorRT engine through ultralytics' exporter (FP16 when ``export.tensorrt_half``); a failure is recorded
     as ``"skipped: <reason>"`` so the stage still succeeds on machines whose TensorRT cannot build it."""
-    from ultralytics import YOLO
-
+    from pipeline.yolo.exporter import export_engine
     from pipeline.yolo.infer import load_detector
 
     e = cfg.export
-    work = tmp / "trt"
-    work.mkdir()
-    src = work / "model.pt"
-    shutil.copy2(pt, src)
     try:
-        f = YOLO(str(src)).export(format="engine", imgsz=imgsz, quantize=16 if e.tensorrt_half else 32,
-                                  dynamic=bool(e.dynamic), simplify=True, opset=int(e.opset), batch=1, device=0,
-                                  verbose=False)
-        engine = tmp / "model.engine"
-        shutil.move(str(f), engine)
+        engine = export_engine(pt, tmp / "model.engine", imgsz, bool(e.tensorrt_half), bool(e.dynamic), int(e.opset))
         det = load_detector(engine, device="cuda:0")
         par = compare(ref, det, inputs, ops)
     except Exception as exc:  # noqa: BLE001  any TensorRT/driver failure must not fail the ONNX export

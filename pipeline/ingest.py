@@ -17,6 +17,8 @@ failed run never leaves partial output and the previous output is replaced as a 
   per manifest frame, empty when no box is kept.
 - ``<split>/ignored.json``: ``{seq: {str(frame): [[left, top, width, height], ...]}}``: the ignored regions
   (category 0) clipped to the image, in pixels, for evaluation. Every sequence has a key.
+- ``<split>/tracks.csv``: every kept box with its target id (``pipeline.contracts.TRACK_COLUMNS``), per frame
+  in label-row order: the ground-truth tracks for tracking evaluation and for the motion state of each box.
 - ``summary.json``: ``{"names": [...], "drop_order": [...], "splits": {split: SUMMARY}}`` where SUMMARY has
   ``sequences``, ``frames``, ``frames_without_boxes``, ``rows`` (non-blank annotation lines of the ingested
   sequences), ``kept`` ({class name: n}), ``kept_total``, ``clipped`` (kept boxes changed by clipping),
@@ -25,21 +27,7 @@ failed run never leaves partial output and the previous output is replaced as a 
   :data:`MAX_BAD_ITEMS_LISTED` listed). Every row is counted exactly once:
   ``rows == kept_total + sum(dropped.values())``.
 
-Annotation rows (VisDrone has no header): ``frame,target_id,left,top,width,height,score,category,truncation,
-occlusion``, exactly 10 integer fields. Tolerated: blank lines, surrounding whitespace (also around fields),
-CRLF line ends, a UTF-8 BOM and one trailing comma. Anything else (9 or 11 fields, ``1.5``, ``abc``, a header
-line, a category outside 0..11) is a bad row.
-
-Drop order (the first reason that applies is the one counted; see :data:`DROP_ORDER`):
-
-1. ``bad_row``: unparseable row, or a row whose frame has no image (bad items, only with skip_bad);
-2. ``bad_frame``: the row's frame image is unreadable/corrupt and was skipped (only with skip_bad);
-3. ``ignored_region``: category 0 (whatever its score; kept in ignored.json);
-4. ``others``: category 11;
-5. ``score0``: score == 0 (a category 1..10 row the annotators marked as not to be evaluated);
-6. ``empty``: box empty after clipping to the image (or zero/negative width or height as given);
-7. otherwise kept as class ``category - 1`` (``VISDRONE_NAMES``); ``clipped`` counts the kept boxes that the
-   clipping changed.
+Annotation format and drop rules: :mod:`pipeline.visdrone`; zip safety: :mod:`pipeline.archive`.
 
 Bad input (missing annotation file, annotation file without a sequence folder, sequence folder without frames,
 frame file not named by an integer, unreadable/corrupt/truncated frame, bad row, row for a frame with no image)
@@ -50,43 +38,37 @@ whole).
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import logging
 import math
 import os
 import shutil
-import stat
 import tempfile
-import zipfile
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
-from pathlib import Path, PurePosixPath
-from typing import Any, Iterable, NamedTuple, Sequence
+from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 from tqdm import tqdm
 
+from pipeline import contracts
+from pipeline.archive import safe_extract
 from pipeline.config import DataError, run_stage
+from pipeline.contracts import CLASS_NAMES, FrameRow, TrackBox, split_dirname
+from pipeline.visdrone import (
+    DROP_ORDER,
+    MAX_BAD_ITEMS_LISTED,
+    SKIP_HINT,
+    AnnotationRow,
+    BadItem,
+    convert_rows,
+    format_yolo,
+    parse_annotation_text,
+)
 
 log = logging.getLogger("pipeline.ingest")
 
-VISDRONE_NAMES: tuple[str, ...] = (
-    "pedestrian", "people", "bicycle", "car", "van", "truck", "tricycle", "awning-tricycle", "bus", "motor",
-)
-"""The 10 evaluated VisDrone classes; VisDrone category ``c`` (1..10) is YOLO class ``c - 1``."""
-
-DROP_ORDER: tuple[str, ...] = ("bad_row", "bad_frame", "ignored_region", "others", "score0", "empty")
-"""Drop reasons in the order they are tested; a row is counted under the first one that applies."""
-
-ANNOTATION_FIELDS: tuple[str, ...] = (
-    "frame", "target_id", "left", "top", "width", "height", "score", "category", "truncation", "occlusion",
-)
-IGNORED_CATEGORY = 0
-OTHERS_CATEGORY = 11
-MAX_BAD_ITEMS_LISTED = 1000
-SKIP_HINT = "Fix or remove it, or use --skip-bad (data.skip_bad=true) to record it in summary.json and skip it."
 SOURCE_HINT = (
     "VisDrone2019-VID comes from https://github.com/VisDrone/VisDrone-Dataset (Task 2: object detection in videos; "
     "put VisDrone2019-VID-train.zip / VisDrone2019-VID-val.zip or their extracted folders into data.raw_dir). "
@@ -101,155 +83,6 @@ CLI_DESCRIPTION = (
     "empty after clipping. Bad input fails with a message naming file:line unless --skip-bad."
 )
 
-
-# --------------------------------------------------------------------------------------------- pure parsing
-
-
-class AnnotationRow(NamedTuple):
-    """One VisDrone-VID annotation row, plus its 1-based line number in the file."""
-
-    frame: int
-    target_id: int
-    left: int
-    top: int
-    width: int
-    height: int
-    score: int
-    category: int
-    truncation: int
-    occlusion: int
-    line: int = 0
-
-
-@dataclass
-class BadItem:
-    """A bad input item: what kind, which file and line (0 = whole file), and the full message."""
-
-    kind: str
-    file: str
-    line: int
-    message: str
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "file": self.file, "line": self.line, "message": self.message}
-
-
-def parse_annotation_line(text: str, path: str | Path = "<annotation>", line: int = 0) -> AnnotationRow | None:
-    """Parse one annotation line; ``None`` for a blank line, :class:`DataError` (naming path:line) if bad."""
-    s = text.strip()
-    if line <= 1:
-        s = s.lstrip("\ufeff").strip()
-    if not s:
-        return None
-    parts = [p.strip() for p in s.split(",")]
-    if len(parts) == len(ANNOTATION_FIELDS) + 1 and parts[-1] == "":
-        parts.pop()  # one trailing comma
-    where = f"{path}:{line}"
-    if len(parts) != len(ANNOTATION_FIELDS):
-        raise DataError(
-            f"{where}: expected {len(ANNOTATION_FIELDS)} comma-separated integers "
-            f"({','.join(ANNOTATION_FIELDS)}), got {len(parts)} fields: {s[:120]!r}. {SKIP_HINT}"
-        )
-    values: list[int] = []
-    for name, p in zip(ANNOTATION_FIELDS, parts):
-        try:
-            values.append(int(p))
-        except ValueError:
-            raise DataError(f"{where}: field {name!r} is not an integer: {p[:40]!r} in {s[:120]!r}. {SKIP_HINT}") from None
-    row = AnnotationRow(*values, line=line)
-    if not 0 <= row.category <= OTHERS_CATEGORY:
-        raise DataError(f"{where}: category {row.category} is outside 0..{OTHERS_CATEGORY} in {s[:120]!r}. {SKIP_HINT}")
-    if row.frame < 1:
-        raise DataError(f"{where}: frame {row.frame} is not a frame number (VisDrone frames start at 1). {SKIP_HINT}")
-    return row
-
-
-def parse_annotation_text(
-    text: str, path: str | Path = "<annotation>", bad: list[BadItem] | None = None
-) -> tuple[list[AnnotationRow], int]:
-    """Parse a whole annotation file's text; returns ``(rows, n_nonblank_lines)``.
-
-    A bad row raises :class:`DataError` when ``bad`` is None, else it is appended to ``bad`` and skipped.
-    """
-    rows: list[AnnotationRow] = []
-    n = 0
-    for i, line in enumerate(text.splitlines(), start=1):
-        try:
-            row = parse_annotation_line(line, path, i)
-        except DataError as exc:
-            if bad is None:
-                raise
-            n += 1
-            bad.append(BadItem("bad_row", str(path), i, str(exc)))
-            continue
-        if row is not None:
-            n += 1
-            rows.append(row)
-    return rows, n
-
-
-def parse_annotation_file(path: str | Path, bad: list[BadItem] | None = None) -> list[AnnotationRow]:
-    """Read and parse a VisDrone-VID annotation file strictly (see :func:`parse_annotation_text`)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read the annotation file ({exc}). {SKIP_HINT}") from exc
-    return parse_annotation_text(text, path, bad)[0]
-
-
-def clip_box(left: int, top: int, width: int, height: int, img_w: int, img_h: int) -> tuple[int, int, int, int] | None:
-    """Clip a pixel box to the image; returns ``(x1, y1, x2, y2)`` or ``None`` when nothing is left."""
-    x1, y1 = max(left, 0), max(top, 0)
-    x2, y2 = min(left + width, img_w), min(top + height, img_h)
-    if x2 <= x1 or y2 <= y1:
-        return None
-    return x1, y1, x2, y2
-
-
-def convert_rows(
-    rows: Iterable[AnnotationRow], width: int, height: int
-) -> tuple[list[tuple[int, float, float, float, float]], list[list[int]], Counter]:
-    """Filter and convert the rows of one frame of size ``width`` x ``height``.
-
-    Returns ``(yolo_boxes, ignored, counts)``: ``yolo_boxes`` are ``(cls, xc, yc, w, h)`` normalised; ``ignored``
-    the category-0 regions clipped to the image as ``[left, top, width, height]`` pixels (empty ones left out);
-    ``counts`` a Counter with the drop reasons of :data:`DROP_ORDER` from ``ignored_region`` on, ``clipped``,
-    ``ignored_regions`` (regions returned) and the kept rows per class name.
-    """
-    boxes: list[tuple[int, float, float, float, float]] = []
-    ignored: list[list[int]] = []
-    counts: Counter = Counter()
-    for r in rows:
-        box = clip_box(r.left, r.top, r.width, r.height, width, height)
-        if r.category == IGNORED_CATEGORY:
-            counts["ignored_region"] += 1
-            if box is not None:
-                x1, y1, x2, y2 = box
-                ignored.append([x1, y1, x2 - x1, y2 - y1])
-                counts["ignored_regions"] += 1
-            continue
-        if r.category == OTHERS_CATEGORY or not 1 <= r.category <= len(VISDRONE_NAMES):
-            counts["others"] += 1
-            continue
-        if r.score == 0:
-            counts["score0"] += 1
-            continue
-        if box is None:
-            counts["empty"] += 1
-            continue
-        x1, y1, x2, y2 = box
-        if (x1, y1, x2, y2) != (r.left, r.top, r.left + r.width, r.top + r.height):
-            counts["clipped"] += 1
-        cls = r.category - 1
-        counts[VISDRONE_NAMES[cls]] += 1
-        boxes.append((cls, (x1 + x2) / 2 / width, (y1 + y2) / 2 / height, (x2 - x1) / width, (y2 - y1) / height))
-    return boxes, ignored, counts
-
-
-def format_yolo(boxes: Iterable[tuple[int, float, float, float, float]]) -> str:
-    """YOLO label text: one ``cls xc yc w h`` line per box, 6 decimals; ``""`` for no boxes."""
-    return "".join(f"{c} {xc:.6f} {yc:.6f} {w:.6f} {h:.6f}\n" for c, xc, yc, w, h in boxes)
 
 
 # ----------------------------------------------------------------------------------------------- frames
@@ -315,7 +148,7 @@ def _probe_or_error(path: Path) -> tuple[int, int] | str:
         return str(exc)
 
 
-def manifest_path(path: Path) -> str:
+def relative_posix(path: Path) -> str:
     """``path`` as POSIX relative to the working directory, or absolute when it lies outside it."""
     absolute = Path(os.path.abspath(path))
     try:
@@ -325,66 +158,6 @@ def manifest_path(path: Path) -> str:
 
 
 # ------------------------------------------------------------------------------------------ raw data / zips
-
-
-def split_dirname(split: str) -> str:
-    return f"VisDrone2019-VID-{split}"
-
-
-def _zip_member_parts(name: str, zpath: Path) -> tuple[str, ...]:
-    """The path components of a zip member, or :class:`DataError` if it is absolute or has ``..``."""
-    norm = name.replace("\\", "/")
-    if norm.startswith("/") or (len(norm) > 1 and norm[1] == ":"):
-        raise DataError(f"{zpath}: refusing to extract member {name!r}: absolute path. The zip is not a genuine "
-                        "VisDrone file; download it again.")
-    parts = tuple(p for p in PurePosixPath(norm).parts if p not in ("", "."))
-    if ".." in parts:
-        raise DataError(f"{zpath}: refusing to extract member {name!r}: '..' component leaves the target folder. "
-                        "The zip is not a genuine VisDrone file; download it again.")
-    return parts
-
-
-def safe_extract(zpath: str | Path, dest: str | Path) -> None:
-    """Extract zip ``zpath`` into the (new, empty) folder ``dest``, refusing anything that could leave it.
-
-    Absolute member paths, ``..`` components and symlinks whose target leaves ``dest`` raise :class:`DataError`
-    before anything is written; symlinks inside ``dest`` are created as symlinks.
-    """
-    zpath, dest = Path(zpath), Path(dest)
-    root = Path(os.path.abspath(dest))
-    try:
-        zf = zipfile.ZipFile(zpath)
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise DataError(f"{zpath}: not a readable zip file ({exc}); download it again.") from exc
-    with zf:
-        plan: list[tuple[zipfile.ZipInfo, tuple[str, ...], str | None]] = []
-        for info in zf.infolist():
-            parts = _zip_member_parts(info.filename, zpath)
-            if not parts:
-                continue
-            link: str | None = None
-            if stat.S_ISLNK(info.external_attr >> 16):
-                link = zf.read(info).decode("utf-8", "replace")
-                target = os.path.normpath(os.path.join(root, *parts[:-1], link))
-                if os.path.isabs(link) or os.path.commonpath([root, target]) != str(root):
-                    raise DataError(f"{zpath}: refusing to extract symlink {info.filename!r} -> {link!r}: it leaves "
-                                    "the target folder. The zip is not a genuine VisDrone file; download it again.")
-            plan.append((info, parts, link))
-        for info, parts, link in plan:
-            out = root.joinpath(*parts)
-            if info.is_dir():
-                out.mkdir(parents=True, exist_ok=True)
-                continue
-            out.parent.mkdir(parents=True, exist_ok=True)
-            if link is not None:
-                os.symlink(link, out)
-                continue
-            try:
-                with zf.open(info) as src, open(out, "wb") as dst:
-                    shutil.copyfileobj(src, dst, 1 << 20)
-            except (zipfile.BadZipFile, OSError, EOFError) as exc:
-                raise DataError(f"{zpath}: member {info.filename!r} cannot be extracted ({exc}); the zip is corrupt, "
-                                "download it again.") from exc
 
 
 def extract_split_zip(zpath: Path, raw_dir: Path, split: str) -> Path:
@@ -444,15 +217,16 @@ def locate_splits(raw_dir: str | Path, splits: Sequence[str]) -> dict[str, Path]
 class SplitResult:
     """What one split produced: manifest rows, label texts, ignored regions and the summary counts."""
 
-    manifest: list[tuple[str, int, str, int, int]] = field(default_factory=list)
+    manifest: list[FrameRow] = field(default_factory=list)
     labels: dict[tuple[str, int], str] = field(default_factory=dict)
+    tracks: list[TrackBox] = field(default_factory=list)
     ignored: dict[str, dict[str, list[list[int]]]] = field(default_factory=dict)
     counts: Counter = field(default_factory=Counter)
     bad: list[BadItem] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         c = self.counts
-        kept = {name: c[name] for name in VISDRONE_NAMES}
+        kept = {name: c[name] for name in CLASS_NAMES}
         return {
             "sequences": c["sequences"],
             "frames": c["frames"],
@@ -569,34 +343,35 @@ def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> Sp
             if (seq, n) not in sizes:
                 continue
             w, h = sizes[(seq, n)]
-            boxes, ignored, counts = convert_rows(by_frame.get(n, ()), w, h)
-            res.counts.update(counts)
+            lab = convert_rows(by_frame.get(n, ()), w, h)
+            res.counts.update(lab.counts)
             res.counts["frames"] += 1
-            res.counts["frames_without_boxes"] += not boxes
-            if ignored:
-                seq_ignored[str(n)] = ignored
-            res.manifest.append((seq, n, manifest_path(frames[n]), w, h))
-            res.labels[(seq, n)] = format_yolo(boxes)
+            res.counts["frames_without_boxes"] += not lab.boxes
+            if lab.ignored:
+                seq_ignored[str(n)] = lab.ignored
+            res.manifest.append(FrameRow(seq, n, relative_posix(frames[n]), w, h))
+            res.labels[(seq, n)] = format_yolo(lab.boxes)
+            res.tracks += [TrackBox(seq, n, tid, cls, x1, y1, x2 - x1, y2 - y1) for tid, cls, x1, y1, x2, y2 in lab.kept]
         res.ignored[seq] = seq_ignored
     return res
 
 
 def write_split(res: SplitResult, out: Path) -> None:
-    """Write one split's manifest.csv, labels/ and ignored.json under ``out`` (a fresh temporary folder)."""
+    """Write one split's manifest.csv, labels/, tracks.csv and ignored.json under ``out`` (a fresh temporary
+    folder; ``out.name`` is the split)."""
     out.mkdir(parents=True)
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["sequence", "frame", "image", "width", "height"])
-    writer.writerows(res.manifest)
-    (out / "manifest.csv").write_text(buf.getvalue(), encoding="utf-8")
+    split, interim = out.name, out.parent
+    contracts.manifest_path(interim, split).write_text(contracts.manifest_text(res.manifest), encoding="utf-8")
+    contracts.tracks_path(interim, split).write_text(contracts.tracks_text(res.tracks), encoding="utf-8")
     made: set[str] = set()
     for (seq, n), text in res.labels.items():
-        d = out / "labels" / seq
+        f = contracts.labels_path(interim, split, seq, n)
         if seq not in made:
-            d.mkdir(parents=True)
+            f.parent.mkdir(parents=True)
             made.add(seq)
-        (d / f"{n:07d}.txt").write_text(text, encoding="utf-8")
-    (out / "ignored.json").write_text(json.dumps(res.ignored, separators=(",", ":")) + "\n", encoding="utf-8")
+        f.write_text(text, encoding="utf-8")
+    contracts.ignored_path(interim, split).write_text(json.dumps(res.ignored, separators=(",", ":")) + "\n",
+                                                      encoding="utf-8")
 
 
 def replace_dir(tmp: Path, target: Path) -> None:
@@ -625,7 +400,7 @@ def ingest_dataset(
     folders = locate_splits(raw_dir, splits)
     results = {split: ingest_split(folder, skip_bad, n_jobs) for split, folder in folders.items()}
     summary = {
-        "names": list(VISDRONE_NAMES),
+        "names": list(CLASS_NAMES),
         "drop_order": list(DROP_ORDER),
         "splits": {split: res.summary() for split, res in results.items()},
     }

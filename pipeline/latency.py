@@ -10,10 +10,10 @@ Protocol (single process, ``time.perf_counter``, torch and onnxruntime on all CP
 replayed in frame order (cyclically if they are short). A frame is *steady* when its chain (consecutive frame
 numbers) reaches back ``masks.intervals.long`` frames, i.e. the cascade has its full history; only steady frames
 are timed. The first ``export.latency_warmup`` steady frames are untimed warm-up, then ``export.latency_frames``
-frames are timed. First pass: per frame, the online ORB cascade (:func:`pipeline.stream.make_frontend`, forced
-to ORB) and the offline-style SIFT front end (:class:`OfflineSiftFrontEnd`: SIFT once per frame, each interval
-matched independently with its own RANSAC, as the masks stage does); the ORB masks are kept as the detectors'
-inputs. Then one pass per backend: on every frame each variant's detector runs (preprocess, network, NMS), in an
+frames are timed. First pass: per frame, the online front end (:func:`pipeline.frontends.make_frontend` mode
+``online``, forced to ORB) and the offline front end (mode ``offline``: the very code that made the training
+masks, SIFT once per frame, each interval matched independently with its own RANSAC); the ORB masks are kept as the
+detectors' inputs. Then one pass per backend: on every frame each variant's detector runs (preprocess, network, NMS), in an
 order that alternates every frame, so that ``rgb`` and ``dual_mga`` see the same machine state (and no other
 runtime's idle threads compete with them). ``end_to_end_ms`` of a frame is the sum of its measured stages.
 
@@ -44,114 +44,33 @@ figures are 79.6 / 72.1 FPS = 1.104; the goal here is <= 1.05 on onnxruntime. A 
 """
 from __future__ import annotations
 
-import csv
 import logging
 import os
-import platform
-import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
-from pipeline.env import cpu_model
+from pipeline.contracts import FrameRow
+from pipeline.env import hardware, hardware_label, versions
+from pipeline.frontends import make_frontend, stream_id
 from pipeline.io import atomic_write_json
-from pipeline.stream import make_frontend, mask_params, stats
+from pipeline.timing import stats
 
 log = logging.getLogger("pipeline.latency")
 
-SCHEMA = 1
+SCHEMA = 2
 BASELINE = "rgb"
 MGA_GOAL = 1.05
-BACKEND_FILES = {"torch": "model.pt", "onnxruntime": "model.onnx", "tensorrt": "model.engine"}
 MAX_CYCLES = 1000  # safety bound on replays of the val frames
+BACKEND_FILES = {"torch": "model.pt", "onnxruntime": "model.onnx", "tensorrt": "model.engine"}
 
 
-# ----------------------------------------------------------------------------------------------------------------
-# offline-style SIFT front end
-
-
-class OfflineSiftFrontEnd:
-    """Algorithm 1 as the offline masks stage computes it, one frame at a time: SIFT keypoints once per frame
-    (kept for the frames ``long`` back), then H(t, t-short) and H(t, t-long) each by its own matching + RANSAC,
-    compensated differences and fusion. Used for timing (the paper's 135.27 ms) and gives the same kind of masks."""
-
-    def __init__(self, cfg: DictConfig) -> None:
-        m = cfg.masks
-        self.params = mask_params(cfg)
-        self.short, self.long = int(m.intervals.short), int(m.intervals.long)
-        self.kind, self.max_features = str(m.features), int(m.max_features)
-        self.ratio, self.reproj, self.min_inliers = float(m.ratio), float(m.ransac_reproj_px), int(m.min_inliers)
-        self.max_side = int(m.max_side) if m.max_side else None
-        self.seed = int(cfg.seed)
-        self._cache: dict[int, tuple[np.ndarray, Any]] = {}
-
-    def reset(self) -> None:
-        """Forget the history."""
-        self._cache.clear()
-
-    def push(self, frame: np.ndarray, number: int) -> Any:
-        """Masks (:class:`pipeline.motion.dual.MotionMasks`, frame size) of frame ``number``."""
-        from pipeline.motion.dual import MotionMasks, masks_from_pairs
-        from pipeline.motion.gmc import detect_features, estimate_homography, processing_size, resize_to, to_gray
-        from pipeline.motion.gmc import upscale_mask
-
-        gray_full = to_gray(frame)
-        shape = processing_size(gray_full.shape[0], gray_full.shape[1], self.max_side)
-        gray = resize_to(gray_full, shape)
-        feats = detect_features(gray, self.kind, self.max_features)
-        pairs = []
-        for k in (self.short, self.long):
-            ref = self._cache.get(number - k)
-            if ref is None or ref[0].shape != gray.shape:
-                pairs.append(None)
-                continue
-            res = estimate_homography(ref[1], feats, self.ratio, self.reproj, self.min_inliers,
-                                      seed=self.seed * 1_000_003 + number * 31 + k)
-            pairs.append((ref[0], res))
-        self._cache[number] = (gray, feats)
-        for old in [n for n in self._cache if n <= number - self.long]:
-            if old != number - self.long:
-                del self._cache[old]
-        masks = masks_from_pairs(gray, pairs[0], pairs[1], self.params)
-        if masks.dual.shape != gray_full.shape:
-            masks = MotionMasks(*(upscale_mask(x, gray_full.shape) for x in (masks.short, masks.long, masks.dual)))
-        return masks
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# frames
-
-
-@dataclass(frozen=True)
-class Frame:
-    sequence: str
-    number: int
-    path: Path
-
-
-def read_val_manifest(cfg: DictConfig, split: str = "val") -> list[Frame]:
-    """Frames of ``<data.interim_dir>/<split>/manifest.csv`` in (sequence, frame) order."""
-    manifest = Path(cfg.data.interim_dir) / split / "manifest.csv"
-    if not manifest.is_file():
-        raise DataError(f"{manifest}: no {split} manifest; run `dvc repro ingest` first")
-    out = []
-    with manifest.open(newline="") as fh:
-        for line, row in enumerate(csv.DictReader(fh), start=2):
-            try:
-                out.append(Frame(row["sequence"], int(row["frame"]), Path(row["image"])))
-            except (KeyError, TypeError, ValueError) as exc:
-                raise DataError(f"{manifest}:{line}: bad row ({exc})") from exc
-    if not out:
-        raise DataError(f"{manifest}: no frames")
-    return sorted(out, key=lambda f: (f.sequence, f.number))
-
-
-def schedule(frames: Sequence[Frame], long: int, warmup: int, timed: int) -> Iterator[tuple[Frame, bool, bool]]:
+def schedule(frames: Sequence[FrameRow], long: int, warmup: int, timed: int) -> Iterator[tuple[FrameRow, bool, bool]]:
     """``(frame, new_chain, timed)`` in replay order until ``timed`` steady frames were yielded as timed.
 
     A chain restarts at a new sequence, a gap in the frame numbers and each replay; a frame is steady when the
@@ -159,11 +78,11 @@ def schedule(frames: Sequence[Frame], long: int, warmup: int, timed: int) -> Ite
     """
     steady_seen = n_timed = 0
     for _ in range(MAX_CYCLES):
-        prev: Frame | None = None
+        prev: FrameRow | None = None
         pos = 0
         steady_this_cycle = 0
         for f in frames:
-            new = prev is None or f.sequence != prev.sequence or f.number != prev.number + 1
+            new = prev is None or f.sequence != prev.sequence or f.frame != prev.frame + 1
             pos = 0 if new else pos + 1
             prev = f
             steady = pos >= long
@@ -176,48 +95,6 @@ def schedule(frames: Sequence[Frame], long: int, warmup: int, timed: int) -> Ite
                 return
         if steady_this_cycle == 0:
             raise DataError(f"no val sequence has more than {long} consecutive frames: nothing to time")
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# environment
-
-
-def hardware() -> dict[str, Any]:
-    """CPU model, threads, GPU (if any), platform."""
-    cpu = cpu_model()
-    gpu = None
-    try:
-        import torch
-
-        if torch.cuda.is_available():
-            gpu = torch.cuda.get_device_name(0)
-        torch_threads = torch.get_num_threads()
-    except Exception:  # noqa: BLE001
-        torch_threads = None
-    try:
-        load = [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        load = None
-    return {"cpu": cpu, "cpu_threads": os.cpu_count(),
-            "torch_threads": torch_threads, "gpu": gpu, "platform": platform.platform(), "load_avg": load}
-
-
-def versions() -> dict[str, str | None]:
-    """Runtime versions (None where missing)."""
-    out: dict[str, str | None] = {"python": sys.version.split()[0]}
-    for mod, name in (("torch", "torch"), ("onnxruntime", "onnxruntime"), ("cv2", "opencv"),
-                      ("ultralytics", "ultralytics"), ("tensorrt", "tensorrt")):
-        try:
-            out[name] = __import__(mod).__version__
-        except Exception:  # noqa: BLE001
-            out[name] = None
-    return out
-
-
-def hardware_label(hw: dict[str, Any]) -> str:
-    """One-line label of the hardware (for table captions)."""
-    s = f"{hw['cpu']} ({hw['cpu_threads']} threads)"
-    return s + (f", GPU {hw['gpu']}" if hw.get("gpu") else ", no GPU")
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -260,31 +137,33 @@ def load_detectors(cfg: DictConfig, names: Sequence[str]) -> dict[tuple[str, str
 def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     """Time everything (see the module docstring) and return the records (not written)."""
     import cv2
-    import torch
 
     import pipeline.yolo  # noqa: F401  offline switches, MGA registration
+    from pipeline.yolo.exporter import set_torch_threads
 
     e = cfg.export
     names = list(OmegaConf.to_container(e.variants))
     if not names:
         raise ConfigError("export.variants is empty")
     n_threads = os.cpu_count() or 1
-    torch.set_num_threads(n_threads)
+    set_torch_threads(n_threads)
     cv2.setNumThreads(n_threads)
     dets = load_detectors(cfg, names)
     keys = list(dets)
     mask_kind = {n: str(get_variant(cfg, n).mask) for n in names}
-    frames = read_val_manifest(cfg)
+    frames = contracts.read_manifest(cfg.data.interim_dir, "val")
+    if not frames:
+        raise DataError(f"{contracts.manifest_path(cfg.data.interim_dir, 'val')}: no frames")
     long = int(cfg.masks.intervals.long)
-    orb, sift = make_frontend(cfg, features="orb"), OfflineSiftFrontEnd(cfg)
+    orb, sift = make_frontend(cfg, "online", features="orb"), make_frontend(cfg, "offline")
     images: dict[Path, np.ndarray] = {}
     plan = list(schedule(frames, long, int(e.latency_warmup), int(e.latency_frames)))
     for f, _, _ in plan:  # decode once, before timing
-        if f.path not in images:
-            img = cv2.imread(str(f.path), cv2.IMREAD_COLOR)
+        if f.image not in images:
+            img = cv2.imread(str(contracts.resolve(f.image)), cv2.IMREAD_COLOR)
             if img is None:
-                raise DataError(f"{f.path}: unreadable frame (listed in the val manifest)")
-            images[f.path] = img
+                raise DataError(f"{f.image}: unreadable frame (listed in the val manifest)")
+            images[f.image] = img
     rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": []}
     per: dict[tuple[str, str], dict[str, list[float]]] = {
         k: {"preprocess_ms": [], "detector_ms": [], "postprocess_ms": [], "end_to_end_ms": []} for k in keys}
@@ -296,14 +175,14 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     masks: list[dict[str, np.ndarray]] = []
     orb_ms: list[float] = []
     for f, new, timed in tqdm(plan, desc="latency: front ends", unit="frame", disable=None):
-        img = images[f.path]
+        img = images[f.image]
         if new:
-            orb.reset()
-            sift.reset()
+            orb.reset(stream_id("val", f.sequence))
+            sift.reset(stream_id("val", f.sequence))
         t0 = time.perf_counter()
-        res = orb.push(img, f.number)
+        res = orb.push(img, f.frame)
         t1 = time.perf_counter()
-        sift.push(img, f.number)
+        sift.push(img, f.frame)
         t2 = time.perf_counter()
         masks.append({k: getattr(res.masks, k) for k in kinds})
         orb_ms.append(1e3 * (t1 - t0))
@@ -316,7 +195,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
         group = [k for k in keys if k[1] == backend]
         i_timed = 0
         for i, (f, _, timed) in enumerate(tqdm(plan, desc=f"latency: {backend}", unit="frame", disable=None)):
-            img = images[f.path]
+            img = images[f.image]
             shift = i_timed % len(group)
             for k in group[shift:] + group[:shift]:
                 det = dets[k]
@@ -331,7 +210,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
             i_timed += timed
 
     hw, ver = hardware(), versions()
-    first = images[plan[0][0].path]
+    first = images[plan[0][0].image]
     seqs = sorted({f.sequence for f, _, t in plan if t})
     records = []
     for k in keys:

@@ -1,6 +1,7 @@
 """Stage `masks`: offline dual-interval motion masks (paper Algorithm 1, SIFT + RANSAC per interval).
 
     python -m pipeline.masks [key=value ...]      # reads params.yaml: seed, data.interim_dir, data.splits, masks.*
+    python -m pipeline.masks masks.mode=online masks.out_dir=data/masks_online   # the online front end's masks
 
 For every frame t of every split (``<data.interim_dir>/<split>/manifest.csv``) and each interval k in
 ``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
@@ -9,13 +10,18 @@ short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``):
 
 - ``<out_dir>/{short,long,dual}/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless;
 - ``<out_dir>/stats/<split>/<seq>.json``: per frame and interval: ok/failed, reason, inliers, matches, mean
-  inlier reprojection error (px at processing resolution);
+  inlier reprojection error (px at processing resolution) and H (at processing resolution, ``proc_size``);
 - ``<out_dir>/fingerprint.json`` (what the masks depend on) and ``<out_dir>/summary.json`` (totals).
 
 A frame with no t-k (sequence start, a gap in the numbers), a failed pair (textureless frame, too few inliers,
 degenerate H) or a reference of another size (``size_mismatch``) gets a zero mask for that interval, hence a
 zero dual mask; it is counted in the stats, never an error. An unreadable image, or one whose size differs from
 the manifest, is a :class:`~pipeline.config.DataError`.
+
+``masks.mode``: ``offline`` (default, the training masks: :class:`pipeline.motion.offline.OfflineFrontEnd`) or
+``online`` (the drone's front end, :class:`pipeline.motion.cascade.OnlineFrontEnd` with ``masks.online.*``, replayed
+frame by frame over each sequence), written in the same layout so that the same tools compare both. Both front ends
+come from :func:`pipeline.frontends.make_frontend`.
 
 Work unit: one sequence per job, so each frame's features are computed once and reused for every pair it is in
 (t with t-1 and t-5, and later as the reference of t+1 and t+5). Jobs run with joblib (``masks.n_jobs``,
@@ -29,7 +35,8 @@ and moved into place (``os.replace``), so no truncated PNG is ever visible. ``fi
 every mask parameter, the seed, the code version and OpenCV's version; when it differs from the current one the
 outputs are wiped and recomputed. Within a fingerprint, a frame is done when its three PNGs exist and its stats
 entry records the same input key (a digest of the bytes of frames t, t-short and t-long and the interval
-layout), so a rerun after a kill recomputes only unfinished frames, and regenerated input frames are recomputed.
+layout), so a rerun after a kill recomputes only unfinished frames (online mode: every frame of a sequence with an unfinished
+frame, since the cascade needs its history), and regenerated input frames are recomputed.
 Splits, sequences and frames that are no longer in the manifest are removed.
 
 Resolution: ``masks.max_side`` (default 1344) bounds the processing size; larger frames are area-downscaled,
@@ -40,14 +47,13 @@ tuned at this scale.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import logging
 import shutil
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Optional, Sequence
 
@@ -55,86 +61,51 @@ import cv2
 import numpy as np
 from omegaconf import DictConfig
 
+from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
+from pipeline.contracts import MASK_KINDS as KINDS
+from pipeline.contracts import FrameRow, mask_path
+from pipeline.contracts import mask_stats_path as stats_path
+from pipeline.frontends import frontend_params, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp
-from pipeline.motion.dual import MaskParams, masks_from_pairs
-from pipeline.motion.gmc import (
-    FEATURE_KINDS,
-    Features,
-    HomographyResult,
-    detect_features,
-    estimate_homography,
-    failed,
-    processing_size,
-    resize_to,
-    single_thread_opencv,
-    upscale_mask,
-)
+from pipeline.motion.frontend import MODES, FrontEndParams, build_frontend
+from pipeline.motion.gmc import HomographyResult, single_thread_opencv
 
 log = logging.getLogger(__name__)
 
-CODE_VERSION = "masks-1"  # bump when a change of this module or pipeline/motion changes the masks
-KINDS = ("short", "long", "dual")
+CODE_VERSION = "masks-2"  # bump when a change of this module or pipeline/motion changes the masks
 BACKENDS = ("loky", "threading", "multiprocessing", "dask")
 STATS_FLUSH_FRAMES = 25  # stats JSON rewritten every this many computed frames: bounds work lost to a kill
 
 
 @dataclass(frozen=True)
 class StageParams:
-    """The plain values the masks depend on (the fingerprint is their hash)."""
+    """What the masks depend on: the front end's mode and its plain values (the fingerprint is their hash)."""
 
-    short: int = 1
-    long: int = 5
-    features: str = "sift"
-    max_features: int = 4000
-    ratio: float = 0.75
-    reproj: float = 3.0
-    min_inliers: int = 15
-    max_side: int = 1344
-    seed: int = 0
-    mask: MaskParams = field(default_factory=MaskParams)
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.short < self.long:
-            raise ConfigError(f"masks.intervals: need 1 <= short < long, got short={self.short} long={self.long}")
-        if self.features not in FEATURE_KINDS:
-            raise ConfigError(f"masks.features: {self.features!r} is not one of {FEATURE_KINDS}")
-        if not 0 < self.ratio < 1:
-            raise ConfigError(f"masks.ratio: {self.ratio} is not in (0, 1)")
-        if self.min_inliers < 4:
-            raise ConfigError(f"masks.min_inliers: a homography needs at least 4 inliers, got {self.min_inliers}")
+    mode: str = "offline"
+    frontend: FrontEndParams = field(default_factory=FrontEndParams)
 
     @property
-    def intervals(self) -> tuple[int, int]:
-        return self.short, self.long
+    def short(self) -> int:
+        return self.frontend.short
+
+    @property
+    def long(self) -> int:
+        return self.frontend.long
 
     def fingerprint(self) -> dict:
-        """What the outputs depend on: parameters, code version and OpenCV version (SIFT may change with it)."""
-        doc = {"code": CODE_VERSION, "opencv": cv2.__version__, "params": asdict(self)}
+        """What the outputs depend on: mode, parameters, code version and OpenCV version (SIFT may change)."""
+        doc = {"code": CODE_VERSION, "opencv": cv2.__version__, "mode": self.mode, "params": self.frontend.as_dict()}
         doc["hash"] = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
         return doc
 
 
 def params_from_cfg(cfg: DictConfig) -> StageParams:
-    """StageParams from params.yaml (``seed`` and ``masks.*``); bad values are a ConfigError naming the key."""
-    m = cfg.masks
-    try:
-        mask = MaskParams(tau_s=float(m.tau_s), tau_l=float(m.tau_l), blur_ksize=int(m.blur_ksize),
-                          open_ksize=int(m.open_ksize), close_ksize=int(m.close_ksize),
-                          kernel_shape=str(m.kernel_shape))
-    except ValueError as exc:
-        raise ConfigError(f"masks: {exc}") from exc
-    return StageParams(short=int(m.intervals.short), long=int(m.intervals.long), features=str(m.features),
-                       max_features=int(m.max_features), ratio=float(m.ratio), reproj=float(m.ransac_reproj_px),
-                       min_inliers=int(m.min_inliers), max_side=int(m.max_side or 0), seed=int(cfg.seed), mask=mask)
-
-
-@dataclass(frozen=True)
-class FrameRow:
-    frame: int
-    image: str
-    width: int
-    height: int
+    """StageParams from params.yaml (``seed``, ``masks.mode`` and ``masks.*``); bad values are a ConfigError."""
+    mode = str(cfg.masks.mode)
+    if mode not in MODES:
+        raise ConfigError(f"masks.mode: {mode!r} is not one of {MODES}")
+    return StageParams(mode, frontend_params(cfg, mode))
 
 
 @dataclass(frozen=True)
@@ -147,53 +118,7 @@ class SeqJob:
     out_dir: str
 
 
-def read_manifest(path: Path) -> dict[str, list[FrameRow]]:
-    """``manifest.csv`` -> {sequence: [FrameRow sorted by frame]} (DataError naming the file on bad content)."""
-    if not path.is_file():
-        raise DataError(f"{path}: no manifest; run the ingest stage first (`python -m pipeline.ingest`)")
-    seqs: dict[str, list[FrameRow]] = {}
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        need = {"sequence", "frame", "image", "width", "height"}
-        if reader.fieldnames is None or not need <= set(reader.fieldnames):
-            raise DataError(f"{path}: expected columns {sorted(need)}, got {reader.fieldnames}")
-        for i, row in enumerate(reader, start=2):
-            try:
-                fr = FrameRow(int(row["frame"]), row["image"], int(row["width"]), int(row["height"]))
-            except (TypeError, ValueError) as exc:
-                raise DataError(f"{path}:{i}: bad row {row} ({exc})") from exc
-            seqs.setdefault(row["sequence"], []).append(fr)
-    for seq, rows in seqs.items():
-        rows.sort(key=lambda r: r.frame)
-        nums = [r.frame for r in rows]
-        if len(set(nums)) != len(nums):
-            raise DataError(f"{path}: sequence {seq} lists a frame number twice")
-    return seqs
-
-
-def mask_path(out_dir: str | Path, kind: str, split: str, seq: str, frame: int) -> Path:
-    """Where a mask PNG lives (docs/contracts.md)."""
-    return Path(out_dir) / kind / split / seq / f"{frame:07d}.png"
-
-
-def stats_path(out_dir: str | Path, split: str, seq: str) -> Path:
-    return Path(out_dir) / "stats" / split / f"{seq}.json"
-
-
-def pair_seed(seed: int, split: str, seq: str, frame: int, k: int) -> int:
-    """RANSAC seed of one pair: a stable hash (never Python's salted ``hash``) of its identity."""
-    h = hashlib.blake2b(f"{seed}/{split}/{seq}/{frame}/{k}".encode(), digest_size=4).digest()
-    return int.from_bytes(h, "little") & 0x7FFFFFFF
-
-
 # ----------------------------------------------------------------------------------------------- worker
-@dataclass
-class _Cached:
-    gray: np.ndarray       # at processing resolution
-    feats: Features
-    full_shape: tuple[int, int]
-
-
 def _decode(data: bytes, row: FrameRow) -> np.ndarray:
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
     if img is None:
@@ -212,6 +137,11 @@ def _load_stats(path: Path, fp_hash: str) -> dict:
     if doc.get("fingerprint") != fp_hash:
         return {}
     return doc.get("frames", {})
+
+
+def _pair_stats(k: int, res: HomographyResult) -> dict:
+    H = [[round(float(v), 12) for v in row] for row in res.H] if res.ok else None
+    return {"interval": k, "failed": not res.ok, **res.as_dict(), "H": H}
 
 
 def process_sequence(job: SeqJob, params: StageParams) -> dict:
@@ -234,7 +164,7 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     digest = {t: hashlib.blake2b(read(t), digest_size=8).hexdigest() for t in rows}
 
     def key(t: int) -> str:
-        return "|".join([digest[t]] + [digest.get(t - k, "-") for k in params.intervals])
+        return "|".join([digest[t]] + [digest.get(t - k, "-") for k in (params.short, params.long)])
 
     existing = {kind: {p.name for p in (Path(job.out_dir) / kind / job.split / job.sequence).glob("*.png")}
                 for kind in KINDS}
@@ -247,60 +177,33 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
             frames_stats[str(t)] = entry
         else:
             pending.append(t)
+    if params.mode == "online" and pending:
+        pending = list(rows)  # the cascade's state depends on every earlier frame: replay the whole sequence
 
     def write_stats(complete: bool) -> None:
         ordered = {str(t): frames_stats[str(t)] for t in rows if str(t) in frames_stats}
-        atomic_write_json(spath, {"split": job.split, "sequence": job.sequence, "fingerprint": fp,
+        atomic_write_json(spath, {"split": job.split, "sequence": job.sequence, "fingerprint": fp, "mode": params.mode,
                                   "complete": complete, "intervals": {"short": params.short, "long": params.long},
                                   "frames": ordered})
 
-    cache: dict[int, _Cached] = {}
-
-    def get(t: int) -> _Cached:
-        c = cache.get(t)
-        if c is None:
-            gray_full = _decode(read(t), rows[t])
-            shape = processing_size(gray_full.shape[0], gray_full.shape[1], params.max_side)
-            gray = resize_to(gray_full, shape)
-            c = cache[t] = _Cached(gray, detect_features(gray, params.features, params.max_features),
-                                   gray_full.shape)
-        return c
-
+    fe = build_frontend(params.frontend, params.mode, stream_id(job.split, job.sequence))
     since_flush = 0
     frame_ms: dict[int, float] = {}
     hash_ms = 1000.0 * (time.perf_counter() - t_start) / max(1, len(rows))  # the digest pass, spread over frames
     for t in pending:
         t_frame = time.perf_counter()
-        # frames are visited in increasing order: a cached frame older than t - long is never needed again
-        for old_t in [n for n in cache if n < t - params.long]:
-            del cache[old_t]
-        cur = get(t)
-        pairs: dict[int, Optional[tuple[np.ndarray, HomographyResult]]] = {}
-        results: dict[int, HomographyResult] = {}
-        for k in params.intervals:
-            if t - k not in rows:
-                res, pair = failed("missing_reference"), None
-            else:
-                ref = get(t - k)
-                if ref.full_shape != cur.full_shape:
-                    res = failed("size_mismatch")
-                else:
-                    res = estimate_homography(ref.feats, cur.feats, params.ratio, params.reproj,
-                                              params.min_inliers, seed=pair_seed(params.seed, job.split,
-                                                                                 job.sequence, t, k))
-                pair = (ref.gray, res)
-            pairs[k], results[k] = pair, res
-        masks = masks_from_pairs(cur.gray, pairs[params.short], pairs[params.long], params.mask)
+        if params.mode == "offline":  # a resumed run starts mid-sequence: the references' features first
+            for k in (params.short, params.long):
+                if t - k in rows and not fe.has(t - k):
+                    fe.observe(_decode(read(t - k), rows[t - k]), t - k)
+        res = fe.push(_decode(read(t), rows[t]), t)
+        masks = res.masks
         for kind, mask in zip(KINDS, (masks.short, masks.long, masks.dual)):  # dual last
-            atomic_imwrite(mask_path(job.out_dir, kind, job.split, job.sequence, t),
-                           upscale_mask(mask, cur.full_shape), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            atomic_imwrite(mask_path(job.out_dir, kind, job.split, job.sequence, t), mask,
+                           [cv2.IMWRITE_PNG_COMPRESSION, 1])
         frames_stats[str(t)] = {
-            "key": key(t), "size": [cur.full_shape[1], cur.full_shape[0]],
-            "proc_size": [cur.gray.shape[1], cur.gray.shape[0]],
-            "short": {"interval": params.short, "failed": not results[params.short].ok,
-                      **results[params.short].as_dict()},
-            "long": {"interval": params.long, "failed": not results[params.long].ok,
-                     **results[params.long].as_dict()},
+            "key": key(t), "size": [rows[t].width, rows[t].height], "proc_size": [res.proc_shape[1], res.proc_shape[0]],
+            "short": _pair_stats(params.short, res.short), "long": _pair_stats(params.long, res.long),
             "dual_fraction": round(float(np.count_nonzero(masks.dual)) / masks.dual.size, 6),
         }
         frame_ms[t] = hash_ms + 1000.0 * (time.perf_counter() - t_frame)
@@ -431,7 +334,7 @@ def run(cfg: DictConfig) -> dict:
     params = params_from_cfg(cfg)
     out = Path(cfg.masks.out_dir)
     interim = Path(cfg.data.interim_dir)
-    manifests = {split: read_manifest(interim / split / "manifest.csv") for split in cfg.data.splits}
+    manifests = {split: contracts.by_sequence(contracts.read_manifest(interim, split)) for split in cfg.data.splits}
     prepare_output(out, params)
     removed = _prune(out, manifests)
     if removed:
@@ -439,7 +342,7 @@ def run(cfg: DictConfig) -> dict:
     jobs = [SeqJob(split, seq, tuple(rows), str(out)) for split, seqs in manifests.items()
             for seq, rows in seqs.items()]
     n_jobs = int(cfg.masks.n_jobs)
-    log.info("masks: %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", len(jobs),
+    log.info("masks (%s): %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", params.mode, len(jobs),
              sum(len(j.frames) for j in jobs), n_jobs, cfg.masks.backend, params.fingerprint()["hash"])
     results = run_jobs(jobs, params, n_jobs, str(cfg.masks.backend), cfg.masks.dask_scheduler)
     summary = {"fingerprint": params.fingerprint()["hash"],

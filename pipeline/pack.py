@@ -2,7 +2,7 @@
 
     python -m pipeline.pack --kind dual [key=value ...]
 
-Inputs (docs/contracts.md): ``<data.interim_dir>/<split>/manifest.csv`` and ``labels/<seq>/<frame:07d>.txt`` from
+Inputs (docs/contracts.md, :mod:`pipeline.contracts`): ``<data.interim_dir>/<split>/manifest.csv`` and ``labels/<seq>/<frame:07d>.txt`` from
 ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks. Output ``data/packed/<kind>/``:
 ``images/<split>/<seq>_<frame:07d>.png``, ``labels/<split>/<seq>_<frame:07d>.txt`` and ``dataset.yaml`` with
 ``channels: 4`` and ``pad_fill: [114, 114, 114, 0]``. The RGB baseline reads the same PNGs with ``channels: 3``
@@ -22,34 +22,29 @@ Stale outputs (frames no longer in a manifest) are pruned.
 """
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import shutil
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import cv2
-import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.io import atomic_imwrite, atomic_write_bytes, atomic_write_json, atomic_write_text, clean_stale_tmp
+from pipeline.contracts import INGEST_HINT, MASK_KINDS, pack_arrays, read_mask, resolve
+from pipeline.io import atomic_imwrite, atomic_write_bytes, atomic_write_json, clean_stale_tmp
 
 log = logging.getLogger("pipeline.pack")
 
-PACKED_DIR = Path("data/packed")  # contract: data/packed/<kind>/ (relative to the repository root)
-KINDS = ("short", "long", "dual")
-PAD_FILL = [114, 114, 114, 0]  # channel-aware padding (paper Sec. IV-A): grey colour, "no motion" mask
 STATE_DIRNAME = ".pack-state"
 PACK_VERSION = 1  # bump when the packing itself changes, so every file is rewritten
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3]  # level 3: fast; PNG is lossless at any level
 CHECKPOINT_EVERY = 256  # files between state-file updates (bounds the work a kill can lose)
-MASKS_HINT = "run `dvc repro masks` (or `python -m pipeline.masks`) to (re)make the masks"
-INGEST_HINT = "run `dvc repro ingest` (or `python -m pipeline.ingest`)"
 
 
 @dataclass(frozen=True)
@@ -67,26 +62,7 @@ class Item:
 
     @property
     def stem(self) -> str:
-        return f"{self.sequence}_{self.frame:07d}"
-
-
-def target_size(width: int, height: int, imgsz: int) -> tuple[int, int]:
-    """(w, h) with the long side = ``imgsz`` and the aspect ratio kept (each side at least 1 pixel)."""
-    r = imgsz / max(width, height)
-    return max(1, round(width * r)), max(1, round(height * r))
-
-
-def pack_arrays(frame: np.ndarray, mask: np.ndarray, imgsz: int) -> np.ndarray:
-    """(H, W, 3) BGR frame + (H, W) uint8 mask -> (h, w, 4) uint8 B, G, R, M with the long side resized to ``imgsz``."""
-    import cv2
-
-    stacked = np.dstack([frame, mask])
-    h, w = stacked.shape[:2]
-    size = target_size(w, h, imgsz)
-    if size != (w, h):
-        interp = cv2.INTER_AREA if max(size) < max(w, h) else cv2.INTER_LINEAR
-        stacked = cv2.resize(stacked, size, interpolation=interp)
-    return np.ascontiguousarray(stacked)
+        return contracts.packed_stem(self.sequence, self.frame)
 
 
 def _signature(*paths: Path) -> list[list[int]]:
@@ -98,77 +74,22 @@ def _signature(*paths: Path) -> list[list[int]]:
     return out
 
 
-def _resolve(path: str, root: Path) -> Path:
-    p = Path(path)
-    return p if p.is_absolute() else root / p
-
-
-def read_manifest(cfg: DictConfig, split: str, kind: str, root: Path = Path(".")) -> list[Item]:
-    """The frames of ``split`` with their label and ``kind`` mask paths; a missing manifest is a DataError."""
-    interim = _resolve(cfg.data.interim_dir, root)
-    masks = _resolve(cfg.masks.out_dir, root) / kind / split
-    manifest = interim / split / "manifest.csv"
-    if not manifest.is_file():
-        raise DataError(f"{manifest}: no frame manifest for split {split!r}; {INGEST_HINT}")
-    items = []
-    with manifest.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        need = {"sequence", "frame", "image", "width", "height"}
-        if not need <= set(reader.fieldnames or ()):
-            raise DataError(f"{manifest}: header {reader.fieldnames} lacks {sorted(need - set(reader.fieldnames or ()))}")
-        for line, row in enumerate(reader, start=2):
-            try:
-                seq, frame = row["sequence"], int(row["frame"])
-                width, height = int(row["width"]), int(row["height"])
-            except (TypeError, ValueError) as exc:
-                raise DataError(f"{manifest}:{line}: bad row {row} ({exc}); {INGEST_HINT}") from exc
-            items.append(
-                Item(
-                    split=split,
-                    sequence=seq,
-                    frame=frame,
-                    image=_resolve(row["image"], root),
-                    label=interim / split / "labels" / seq / f"{frame:07d}.txt",
-                    mask=masks / seq / f"{frame:07d}.png",
-                    width=width,
-                    height=height,
-                )
-            )
-    return items
-
-
-def _load_mask(item: Item) -> np.ndarray:
-    """The item's mask, checked: present, decodable, single channel uint8 at frame size, values 0/255."""
-    import cv2
-
-    if not item.mask.is_file():
-        raise DataError(f"{item.mask}: motion mask missing for {item.sequence} frame {item.frame}; {MASKS_HINT}")
-    mask = cv2.imread(str(item.mask), cv2.IMREAD_UNCHANGED)
-    if mask is None:
-        raise DataError(f"{item.mask}: unreadable or corrupt PNG; delete it and {MASKS_HINT}")
-    if mask.ndim != 2 or mask.dtype != np.uint8:
-        raise DataError(
-            f"{item.mask}: expected a single-channel uint8 mask, got shape {mask.shape} {mask.dtype}; {MASKS_HINT}"
-        )
-    if mask.shape != (item.height, item.width):
-        raise DataError(
-            f"{item.mask}: mask is {mask.shape[1]}x{mask.shape[0]} but the frame is {item.width}x{item.height}; "
-            f"{MASKS_HINT}"
-        )
-    if np.count_nonzero((mask != 0) & (mask != 255)):
-        raise DataError(f"{item.mask}: mask has values other than 0 and 255; {MASKS_HINT}")
-    return mask
+def items_of(cfg: DictConfig, split: str, kind: str, root: Path = Path(".")) -> list[Item]:
+    """The frames of ``split`` with their label and ``kind`` mask paths (the manifest parsed by contracts)."""
+    interim, masks = resolve(cfg.data.interim_dir, root), resolve(cfg.masks.out_dir, root)
+    return [Item(split, r.sequence, r.frame, resolve(r.image, root),
+                 contracts.labels_path(interim, split, r.sequence, r.frame),
+                 contracts.mask_path(masks, kind, split, r.sequence, r.frame), r.width, r.height)
+            for r in contracts.read_manifest(interim, split)]
 
 
 def _pack_one(item: Item, out: Path, imgsz: int) -> None:
     """Write the packed PNG and the label copy of one frame (both atomically)."""
-    import cv2
-
     if not item.image.is_file():
         raise DataError(f"{item.image}: frame listed in the manifest is missing; {INGEST_HINT}")
     if not item.label.is_file():
         raise DataError(f"{item.label}: label file missing for {item.sequence} frame {item.frame}; {INGEST_HINT}")
-    mask = _load_mask(item)
+    mask = read_mask(item.mask, item.height, item.width)
     frame = cv2.imread(str(item.image), cv2.IMREAD_COLOR)
     if frame is None:
         raise DataError(f"{item.image}: unreadable or corrupt frame; {INGEST_HINT}")
@@ -177,24 +98,8 @@ def _pack_one(item: Item, out: Path, imgsz: int) -> None:
             f"{item.image}: frame is {frame.shape[1]}x{frame.shape[0]}, manifest says {item.width}x{item.height}; "
             f"{INGEST_HINT}"
         )
-    atomic_imwrite(out / "images" / item.split / f"{item.stem}.png", pack_arrays(frame, mask, imgsz), PNG_PARAMS)
-    atomic_write_bytes(out / "labels" / item.split / f"{item.stem}.txt", item.label.read_bytes())
-
-
-def dataset_yaml(splits: Iterable[str], names: Sequence[str], channels: int = 4, pad_fill: Sequence[int] = PAD_FILL) -> str:
-    """The dataset yaml text of a packed folder.
-
-    No ``path`` key on purpose: ultralytics resolves a relative ``path`` against the current directory (then its
-    datasets dir), but without one it uses the yaml's own folder, so the split paths below work from any CWD and the
-    file stays valid when the folder is moved or restored from the DVC cache elsewhere.
-    """
-    doc: dict[str, Any] = {s: f"images/{s}" for s in splits}
-    doc.update({"names": list(names), "channels": int(channels), "pad_fill": [int(v) for v in pad_fill]})
-    header = (
-        "# Packed by pipeline.pack: 4-channel PNGs (B, G, R, motion mask). Paths are relative to this file.\n"
-        "# channels: 3 reads the same files as colour only (the RGB baseline).\n"
-    )
-    return header + OmegaConf.to_yaml(OmegaConf.create(doc))
+    atomic_imwrite(contracts.packed_image(out, item.split, item.stem), pack_arrays(frame, mask, imgsz), PNG_PARAMS)
+    atomic_write_bytes(contracts.packed_label(out, item.split, item.stem), item.label.read_bytes())
 
 
 def _prune(out: Path, keep: set[Path]) -> int:
@@ -217,21 +122,19 @@ def _prune(out: Path, keep: set[Path]) -> int:
     return n
 
 
-def pack(cfg: DictConfig, kind: str, out_root: str | Path = PACKED_DIR, root: str | Path = ".") -> Path:
+def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: str | Path = ".") -> Path:
     """Pack every split of ``cfg.data.splits`` for mask ``kind``; returns the output folder ``<out_root>/<kind>``.
 
     Args:
         cfg: the params (reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz).
         kind: short | long | dual.
-        out_root: parent of the per-kind output folders (default ``data/packed``).
+        out_root: parent of the per-kind output folders (default ``data.packed_dir``).
         root: what relative paths in params and manifests are relative to (the repository root).
     """
-    from pipeline.ingest import VISDRONE_NAMES
-
-    if kind not in KINDS:
-        raise ConfigError(f"--kind {kind!r}: expected one of {list(KINDS)}")
+    if kind not in MASK_KINDS:
+        raise ConfigError(f"--kind {kind!r}: expected one of {list(MASK_KINDS)}")
     root = Path(root)
-    out_root = _resolve(str(out_root), root)
+    out_root = resolve(cfg.data.packed_dir if out_root is None else out_root, root)
     out = out_root / kind
     imgsz = int(cfg.train.imgsz)
     n_jobs = max(1, int(OmegaConf.select(cfg, "data.n_jobs", default=1) or 1))
@@ -257,7 +160,7 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path = PACKED_DIR, root: st
     # The yaml is written last: while it is missing the folder is visibly incomplete.
     (out / "dataset.yaml").unlink(missing_ok=True)
 
-    items = [it for split in splits for it in read_manifest(cfg, split, kind, root)]
+    items = [it for split in splits for it in items_of(cfg, split, kind, root)]
     if not items:
         raise DataError(f"no frames in the manifests of {splits} under {cfg.data.interim_dir}; {INGEST_HINT}")
     state: dict[str, Any] = {"params": params, "files": {}}
@@ -268,7 +171,7 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path = PACKED_DIR, root: st
             sig = _signature(it.image, it.mask, it.label)
         except FileNotFoundError:
             sig = None  # _pack_one raises the precise error
-        outs = (out / "images" / it.split / f"{it.stem}.png", out / "labels" / it.split / f"{it.stem}.txt")
+        outs = (contracts.packed_image(out, it.split, it.stem), contracts.packed_label(out, it.split, it.stem))
         if sig is not None and done.get(key) == sig and all(p.is_file() for p in outs):
             state["files"][key] = sig
         else:
@@ -295,11 +198,11 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path = PACKED_DIR, root: st
         pool.shutdown(wait=True, cancel_futures=True)
         atomic_write_json(state_file, state)
 
-    keep = {out / sub / it.split / f"{it.stem}{ext}" for it in items for sub, ext in (("images", ".png"), ("labels", ".txt"))}
+    keep = {f(out, it.split, it.stem) for it in items for f in (contracts.packed_image, contracts.packed_label)}
     n_pruned = _prune(out, keep)
     if n_pruned:
         log.info("pruned %d stale files under %s", n_pruned, out)
-    atomic_write_text(out / "dataset.yaml", dataset_yaml(splits, VISDRONE_NAMES))
+    contracts.write_dataset_yaml(out, splits)
     log.info("pack@%s: wrote %s", kind, out / "dataset.yaml")
     return out
 
@@ -308,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m pipeline.pack --kind {short,long,dual} [key=value ...]``."""
 
     def extra(parser: Any) -> None:
-        parser.add_argument("--kind", required=True, choices=KINDS, help="which motion mask to pack")
+        parser.add_argument("--kind", required=True, choices=MASK_KINDS, help="which motion mask to pack")
 
     return run_stage(
         "pipeline.pack",

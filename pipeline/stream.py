@@ -11,7 +11,7 @@
 - ``--mask auto`` (default) runs the online front end exactly when the model takes 4 channels; ``on``/``off`` force
   it and a contradiction with the weights is an error (a 3-channel model cannot take a mask; a 4-channel model
   without its front end would see no motion at all).
-- The front end is :class:`pipeline.motion.cascade.OnlineMotionFrontEnd` with the ``masks.*`` settings of
+- The front end is the online one of :func:`pipeline.frontends.make_frontend` with the ``masks.*`` settings of
   ``--params`` (params.yaml; the composed defaults of conf/ when absent): ORB, one detection and one match per
   frame, H(t, t-long) by cascading; masks are all zero until the history exists (the first ``long`` frames).
 - ``--out``: annotated video (.mp4 = mp4v, .avi = MJPG); ``--save-txt``: one text file in the VisDrone-VID/MOT
@@ -37,8 +37,10 @@ import cv2
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.config import PARAMS_FILE, ConfigError, DataError, load_params, setup_logging
+from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
+from pipeline.frontends import make_frontend
 from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.timing import stats
 
 log = logging.getLogger("pipeline.stream")
 
@@ -51,32 +53,6 @@ FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv"
 
 class StreamError(ValueError):
     """A source, output or option problem; the message says which and what to do."""
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# front end (shared with pipeline.latency)
-
-
-def mask_params(cfg: DictConfig) -> Any:
-    """Algorithm 1 thresholds and kernels from ``masks.*``."""
-    from pipeline.motion.dual import MaskParams
-
-    m = cfg.masks
-    return MaskParams(tau_s=m.tau_s, tau_l=m.tau_l, blur_ksize=m.blur_ksize, open_ksize=m.open_ksize,
-                      close_ksize=m.close_ksize, kernel_shape=m.kernel_shape)
-
-
-def make_frontend(cfg: DictConfig, features: str | None = None) -> Any:
-    """The online cascade front end from ``masks.*`` (``features`` overrides ``masks.online.features``)."""
-    from pipeline.motion.cascade import OnlineMotionFrontEnd
-
-    m = cfg.masks
-    return OnlineMotionFrontEnd(
-        mask_params(cfg), short=int(m.intervals.short), long=int(m.intervals.long),
-        features=str(features or m.online.features), max_features=int(m.online.max_features), ratio=float(m.ratio),
-        reproj=float(m.ransac_reproj_px), min_inliers=int(m.min_inliers), window=int(m.online.window),
-        max_side=int(m.max_side) if m.max_side else None, seed=int(cfg.seed),
-    )
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -203,15 +179,6 @@ class VideoOut:
 # the loop
 
 
-def stats(values: Sequence[float]) -> dict[str, float | None]:
-    """median, p95 and mean of ``values`` (None when empty), rounded to 0.001."""
-    if not len(values):
-        return {"median": None, "p95": None, "mean": None}
-    a = np.asarray(values, np.float64)
-    return {"median": round(float(np.median(a)), 3), "p95": round(float(np.percentile(a, 95)), 3),
-            "mean": round(float(a.mean()), 3)}
-
-
 def summary_table(summary: dict[str, Any]) -> str:
     """Plain-text table of the per-stage latencies of a stream summary."""
     lines = [f"{'stage':<16}{'median ms':>11}{'p95 ms':>10}{'mean ms':>10}"]
@@ -271,7 +238,7 @@ def run_stream(
     src = open_source(source)
     det = load_detector(weights, device=device)
     use_mask = resolve_mask_mode(mask, det.channels, Path(weights))
-    frontend = make_frontend(cfg) if use_mask else None
+    frontend = make_frontend(cfg, "online", stream=str(source)) if use_mask else None
     writer = VideoOut(Path(out), src.fps) if out else None
     if save_txt and Path(save_txt).suffix.lower() != ".txt":
         raise StreamError(f"--save-txt {save_txt}: expected a .txt file")
@@ -339,8 +306,6 @@ def stream_config(params: str | Path = PARAMS_FILE, overrides: Sequence[str] = (
     """params.yaml (+ dotlist overrides) when present, else the composed defaults of conf/."""
     if Path(params).is_file():
         return load_params(params, overrides)
-    from pipeline.compose import compose_params
-
     cfg = OmegaConf.create(compose_params())
     OmegaConf.set_struct(cfg, True)
     cfg.merge_with_dotlist(list(overrides))

@@ -3,7 +3,7 @@
     python -m pipeline.train --variant dual_mga [key=value ...]
 
 Reads ``seed``, ``train.*``, ``model.*`` and ``ablation.variants.<variant>``; reads the packed dataset of the variant's
-mask (``data/packed/<mask>/dataset.yaml``). Writes the run directory ``<train.out_dir>/<variant>/``:
+mask (``<data.packed_dir>/<mask>/dataset.yaml``). Writes the run directory ``<train.out_dir>/<variant>/``:
 ``weights/best.pt``, ``weights/last.pt``, ``results.csv``, ``args.yaml`` (ultralytics), ``data.yaml`` (the dataset
 yaml of this run: ``channels`` 3 or 4 and the variant's ``pad_fill``) and ``variant.yaml`` (the resolved variant,
 training, model and data settings; what decides whether an interrupted run may be resumed).
@@ -24,12 +24,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
 from pipeline.io import atomic_write_text
 
 log = logging.getLogger("pipeline.train")
 
-PACKED_DIR = Path("data/packed")  # same contract as pipeline.pack.PACKED_DIR (not imported: pack is light, this is not)
 RECORD_VERSION = 1  # bump when the meaning of a run changes, so old unfinished runs are not resumed
 # train.* keys passed to ultralytics unchanged (the rest of train.* is ours: out_dir).
 TRAIN_KEYS = (
@@ -58,12 +58,10 @@ def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | Non
     ``packed_label`` names the dataset in the record (default: ``packed``); pass the path as configured (e.g.
     ``data/packed/dual``) so that moving the checkout does not count as a configuration change.
     """
-    from pipeline.yolo.data import pad_fill_for
-
     v = OmegaConf.to_container(get_variant(cfg, name), resolve=True)
     assert isinstance(v, dict)
     try:
-        pad_fill = pad_fill_for(str(v["pad"]), int(v["channels"]))
+        pad_fill = contracts.pad_fill(int(v["channels"]), str(v["pad"]))
     except (KeyError, ValueError) as exc:
         raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
     train = OmegaConf.to_container(cfg.train, resolve=True)
@@ -100,27 +98,6 @@ def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequen
     return path
 
 
-def checkpoint_state(last: Path) -> str:
-    """``finished`` (optimizer stripped by ultralytics' final step), ``unfinished`` or ``unreadable``."""
-    from pipeline.yolo.offline import ensure_offline
-
-    ensure_offline()
-    from ultralytics.utils.patches import torch_load
-
-    try:
-        ckpt = torch_load(last, map_location="cpu")
-    except Exception as exc:  # a truncated file from a kill during the write: unusable, start over
-        log.warning("%s: unreadable checkpoint (%s)", last, exc)
-        return "unreadable"
-    if not isinstance(ckpt, dict):
-        return "unreadable"
-    epoch, epochs = ckpt.get("epoch", -1), int((ckpt.get("train_args") or {}).get("epochs", 0))
-    if epoch == -1 or ckpt.get("optimizer") is None:
-        return "finished"
-    # Killed after the last epoch but before ultralytics' final strip: nothing is left to resume.
-    return "finished" if epoch + 1 >= epochs else "unfinished"
-
-
 def _clear_run(run_dir: Path) -> None:
     """Remove a previous run's files (ultralytics would otherwise mix its plots/weights into the new run)."""
     if run_dir.exists():
@@ -130,7 +107,7 @@ def _clear_run(run_dir: Path) -> None:
 def train(
     cfg: DictConfig,
     variant: str,
-    packed_dir: str | Path = PACKED_DIR,
+    packed_dir: str | Path | None = None,
     callbacks: Mapping[str, Sequence[Callable[[Any], None]]] | None = None,
 ) -> Path:
     """Train (or resume, or keep) variant ``variant``; returns the run directory.
@@ -138,17 +115,17 @@ def train(
     Args:
         cfg: the params.
         variant: a key of ``ablation.variants``.
-        packed_dir: parent of the packed datasets (``data/packed``).
+        packed_dir: parent of the packed datasets (default ``data.packed_dir``).
         callbacks: extra ultralytics callbacks, ``{event: [fn, ...]}`` (tests use them to interrupt a run).
     """
     from pipeline.yolo.model import model_yaml_for
-    from pipeline.yolo.trainer import VARIANT_FILE, read_run_record, trainer_class
+    from pipeline.yolo.trainer import VARIANT_FILE, checkpoint_state, read_run_record, trainer_class
 
     name = variant
     mask = get_variant(cfg, name).get("mask")
     if not mask:
         raise ConfigError(f"ablation.variants.{name}: no `mask` (short | long | dual)")
-    packed_label = (Path(packed_dir) / str(mask)).as_posix()
+    packed_label = contracts.packed_dir(cfg.data.packed_dir if packed_dir is None else packed_dir, str(mask)).as_posix()
     packed = Path(packed_label).resolve()
     if not (packed / "dataset.yaml").is_file():
         raise DataError(
@@ -162,7 +139,7 @@ def train(
     except ValueError as exc:
         raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
 
-    run_dir = Path(cfg.train.out_dir).resolve() / name
+    run_dir = contracts.run_dir(cfg.train.out_dir, name).resolve()
     last = run_dir / "weights" / "last.pt"
     resume = False
     if last.is_file():

@@ -26,6 +26,7 @@ def smoke_cfg(tmp_path: Path) -> DictConfig:
     cfg.synth.out_dir = str(tmp_path / "raw" / "synthetic")
     cfg.data.raw_dir = cfg.synth.out_dir
     cfg.data.interim_dir = str(tmp_path / "interim")
+    cfg.data.packed_dir = str(tmp_path / "packed")
     cfg.masks.out_dir = str(tmp_path / "masks")
     cfg.train.out_dir = str(tmp_path / "models")
     cfg.evaluate.metrics_dir = str(tmp_path / "reports" / "metrics")

@@ -69,9 +69,13 @@ def test_smoke_dag_end_to_end(tmp_path):
     for v in variants:
         assert (repo / "models" / v / "weights" / "best.pt").is_file(), v
         metrics = json.loads((repo / "reports/metrics" / f"{v}.json").read_text())
-        for key in ("map50", "map50_95", "precision", "recall", "params", "gflops", "dataset", "profile"):
+        for key in ("map50", "map50_95", "precision", "recall", "params", "gflops"):
             assert key in metrics, (v, key)
-        assert metrics["profile"] == "smoke"
+        info = json.loads((repo / "reports/metrics/info" / f"{v}.json").read_text())
+        assert info["profile"] == "smoke" and info["dataset"].startswith("synthetic")
+    for v in params["evaluate"]["online_variants"]:
+        for mode in params["evaluate"]["online_modes"]:
+            assert "map50" in json.loads((repo / "reports/metrics/online" / v / f"{mode}.json").read_text())
     for v in params["export"]["variants"]:
         assert (repo / params["export"]["out_dir"] / v / "model.onnx").is_file()
         assert list((repo / "reports/latency").glob(f"{v}-*.json")), v
@@ -80,6 +84,7 @@ def test_smoke_dag_end_to_end(tmp_path):
         assert heading in tables
     import cv2
 
+    assert "online ORB, long mode `cascade`" in tables
     figures = sorted((repo / "reports/figures").glob("*.png"))
     assert len(figures) >= 4
     for fig in figures:

@@ -15,16 +15,14 @@ import numpy as np
 import pytest
 
 from pipeline.config import DataError
-from pipeline.ingest import (
+from pipeline.contracts import CLASS_NAMES, read_tracks
+from pipeline.ingest import ingest_dataset, main, probe_frame
+from pipeline.visdrone import (
     DROP_ORDER,
-    VISDRONE_NAMES,
     AnnotationRow,
     convert_rows,
-    ingest_dataset,
-    main,
     parse_annotation_file,
     parse_annotation_text,
-    probe_frame,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -152,9 +150,9 @@ def test_rerun_replaces_old_output(work):
 
 
 def test_class_mapping():
-    assert VISDRONE_NAMES == tuple(NAMES)
+    assert CLASS_NAMES == tuple(NAMES)
     rows = [AnnotationRow(1, c, 0, 0, 4, 4, 1, c, 0, 0) for c in range(1, 11)]
-    boxes, ignored, counts = convert_rows(rows, 8, 8)
+    boxes, ignored, counts, kept = convert_rows(rows, 8, 8)
     assert [b[0] for b in boxes] == list(range(10))
     assert all(counts[n] == 1 for n in NAMES) and ignored == []
 
@@ -171,10 +169,11 @@ def test_clipping_and_drop_order():
         R(1, 7, -10, 40, 30, 30, 0, 0, 0, 0),  # ignored region, clipped
         R(1, 8, 500, 500, 5, 5, 0, 0, 0, 0),   # ignored region outside: counted, not stored
     ]
-    boxes, ignored, counts = convert_rows(rows, 100, 50)
+    boxes, ignored, counts, kept = convert_rows(rows, 100, 50)
     assert [(c, round(xc * 100, 4), round(yc * 50, 4), round(w * 100, 4), round(h * 50, 4)) for c, xc, yc, w, h in boxes] \
         == [(3, 7.5, 7.5, 15, 15), (3, 95, 45, 10, 10)]
     assert ignored == [[0, 40, 20, 10]]
+    assert kept == [(1, 3, 0, 0, 15, 15), (2, 3, 90, 40, 100, 50)]  # target ids and clipped pixel boxes
     assert counts == Counter({"car": 2, "clipped": 2, "empty": 2, "score0": 1, "others": 1, "ignored_region": 2,
                               "ignored_regions": 1})
 
@@ -458,6 +457,19 @@ def _check_real(work: Path, sizes: dict[str, tuple[int, int]]) -> dict:
     assert summary["frames_without_boxes"] == frames_wo
     assert summary["sequences"] == len(sizes) and summary["bad_items_total"] == 0
     assert summary["ignored_regions"] == sum(len(v) for s in ignored_out.values() for v in s.values())
+    # the ground-truth tracks: one row per kept box, per frame in label-row order, with the annotation's target ids
+    tracks = read_tracks(work / "interim", "val")
+    assert sum(len(v) for v in tracks.values()) == summary["kept_total"]
+    seq = next(iter(sizes))
+    frame = max(tracks, key=lambda k: len(tracks[k]) if k[0] == seq else -1)[1]
+    w, h = sizes[seq]
+    got = read_labels(out / "labels" / seq / f"{frame:07d}.txt")
+    for lab, tb in zip(got, tracks[(seq, frame)]):
+        assert lab[0] == tb.cls and abs(lab[1] * w - (tb.left + tb.width / 2)) < 1e-3
+    rows = [[int(v) for v in r] for r in csv.reader(open(REAL_ANN / f"{seq}.txt")) if r]
+    want_ids = sorted(r[1] for r in rows if r[0] == frame and 1 <= r[7] <= 10 and r[6] != 0
+                      and min(r[2] + r[4], w) > max(r[2], 0) and min(r[3] + r[5], h) > max(r[3], 0))
+    assert sorted(tb.target_id for tb in tracks[(seq, frame)]) == want_ids
     return summary
 
 

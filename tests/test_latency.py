@@ -24,7 +24,7 @@ def test_latency_files_and_schema(records) -> None:
         "dual_mga-onnxruntime.json", "dual_mga-torch.json", "rgb-onnxruntime.json", "rgb-torch.json"]
     for p in out.iterdir():
         r = json.loads(p.read_text())
-        assert r["schema"] == 1 and r["frames"] == cfg.export.latency_frames
+        assert r["schema"] == 2 and r["frames"] == cfg.export.latency_frames
         for k in ("frontend_orb_ms", "frontend_sift_ms", "preprocess_ms", "detector_ms", "postprocess_ms",
                   "end_to_end_ms"):
             assert set(r[k]) == {"median", "p95", "mean"} and r[k]["median"] > 0, (p.name, k)
@@ -50,19 +50,22 @@ def test_end_to_end_and_mga_overhead(records) -> None:
 
 
 def test_schedule_times_only_frames_with_history() -> None:
-    from pipeline.latency import Frame, schedule
+    from pipeline.contracts import FrameRow
+    from pipeline.latency import schedule
 
-    frames = [Frame("a", n, Path(f"{n}.jpg")) for n in range(1, 8)] + [Frame("b", n, Path(f"b{n}.jpg")) for n in (1, 2, 4)]
+    frames = [FrameRow("a", n, f"{n}.jpg", 8, 8) for n in range(1, 8)] + [FrameRow("b", n, f"b{n}.jpg", 8, 8)
+                                                                         for n in (1, 2, 4)]
     plan = list(schedule(frames, long=5, warmup=1, timed=3))
-    timed = [(f.sequence, f.number) for f, _, t in plan if t]
+    timed = [(f.sequence, f.frame) for f, _, t in plan if t]
     assert timed == [("a", 7), ("a", 6), ("a", 7)]  # a6 is warm-up; b has no 5-frame chain; replay restarts a
-    assert [f.number for f, new, _ in plan if new][:3] == [1, 1, 4]
+    assert [f.frame for f, new, _ in plan if new][:3] == [1, 1, 4]
 
 
 def test_schedule_rejects_short_sequences() -> None:
     from pipeline.config import DataError
-    from pipeline.latency import Frame, schedule
+    from pipeline.contracts import FrameRow
+    from pipeline.latency import schedule
 
     with pytest.raises(DataError, match="consecutive"):
-        list(schedule([Frame("a", n, Path("x")) for n in (1, 2, 3)], long=5, warmup=0, timed=1))
+        list(schedule([FrameRow("a", n, "x", 8, 8) for n in (1, 2, 3)], long=5, warmup=0, timed=1))
 

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 import pipeline.masks as masks_mod
 from pipeline.config import ConfigError, DataError
 from pipeline.masks import KINDS, mask_path, run, stats_path
-from pipeline.motion.synthetic import texture_sequence
+from fixtures.texture import texture_sequence
 
 H, W = 144, 224
 
@@ -204,7 +204,7 @@ def test_bad_data_and_config_errors(stage):
     with pytest.raises(ConfigError, match="masks.backend"):
         run(cfg)
     cfg.data.interim_dir = str(interim / "nowhere")
-    with pytest.raises(DataError, match="no manifest"):
+    with pytest.raises(DataError, match="no frame manifest"):
         run(cfg)
 
 

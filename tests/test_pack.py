@@ -11,7 +11,8 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline.config import DataError
-from pipeline.pack import PAD_FILL, STATE_DIRNAME, main, pack, pack_arrays, target_size
+from pipeline.contracts import pack_arrays, pad_fill, target_size
+from pipeline.pack import STATE_DIRNAME, main, pack
 
 FW, FH = 160, 90  # frame size of the fake ingest output
 IMGSZ = 64
@@ -81,7 +82,7 @@ def test_pack_writes_4_channel_pngs_labels_and_yaml(cfg, tmp_path: Path, monkeyp
     assert (out / "labels" / "val" / "seq_val_0000002.txt").read_text().startswith("2 0.5")
 
     doc = OmegaConf.to_container(OmegaConf.load(out / "dataset.yaml"))
-    assert doc["channels"] == 4 and doc["pad_fill"] == PAD_FILL == [114, 114, 114, 0]
+    assert doc["channels"] == 4 and doc["pad_fill"] == pad_fill(4) == [114, 114, 114, 0]
     assert doc["names"][0] == "pedestrian" and len(doc["names"]) == 10
     assert doc["train"] == "images/train" and "path" not in doc
 

@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from pipeline.compose import compose_params
 from pipeline.config import ConfigError, DataError
-from pipeline import synth
+from pipeline import scene, synth
 
 TINY = dict(width=160, height=96, frames=7, train_sequences=1, val_sequences=1, targets=[4, 5], clutter=[3, 4],
             target_size=[6, 24])
@@ -73,10 +73,10 @@ def test_stage_layout_and_annotation_format(tmp_path, smoke_cfg):
                 assert 0 <= cat <= 11 and trunc in (0, 1) and occ in (0, 1, 2)
                 cats.add(cat)
             hj = json.loads((root / "homographies" / f"{seq}.json").read_text())
-            assert hj["sequence"] == seq and hj["convention"] == synth.HOMOGRAPHY_CONVENTION
+            assert hj["sequence"] == seq and hj["convention"] == scene.HOMOGRAPHY_CONVENTION
             assert [p["frame"] for p in hj["pairs"]] == list(range(2, T + 1))
             # the file holds the in-memory float64 matrices exactly
-            mem = synth.synthesize_sequence(smoke_cfg.synth, synth.sequence_seed(smoke_cfg.synth.seed, split, 0))
+            mem = scene.synthesize_sequence(smoke_cfg.synth, scene.sequence_seed(smoke_cfg.synth.seed, split, 0))
             for pr in hj["pairs"]:
                 assert np.array_equal(np.array(pr["H"], np.float64), mem.pair_homographies[pr["frame"]])
             assert rows == [list(r) for r in mem.rows]
@@ -99,7 +99,7 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path, smoke_cfg):
     assert a == b
     assert a.keys() == c.keys()
     assert all(a[k] != c[k] for k in a if k.endswith(".jpg") or k.endswith(".txt"))
-    assert synth.sequence_seed(0, "train", 0) != synth.sequence_seed(0, "val", 0) != synth.sequence_seed(0, "train", 1)
+    assert scene.sequence_seed(0, "train", 0) != scene.sequence_seed(0, "val", 0) != scene.sequence_seed(0, "train", 1)
 
 
 def test_rerun_replaces_previous_output_and_skips_for_real_data(tmp_path, smoke_cfg):
@@ -127,7 +127,7 @@ def test_rerun_replaces_previous_output_and_skips_for_real_data(tmp_path, smoke_
 
 
 def _seq(smoke_cfg, seed: int = 7, **kw):
-    return synth.synthesize_sequence({**smoke_cfg.synth, **kw}, seed, name="t")
+    return scene.synthesize_sequence({**smoke_cfg.synth, **kw}, seed, name="t")
 
 
 def test_homographies_align_the_static_background(smoke_cfg):
@@ -226,7 +226,7 @@ def test_occlusion_column_follows_visibility(smoke_cfg):
         occ = {(r[0], r[1]): r[9] for r in seq.rows if r[7] != 0}
         for t in seq.frame_numbers:
             for o in seq.moving[t]:
-                if o.visible < synth.MIN_VISIBLE:
+                if o.visible < scene.MIN_VISIBLE:
                     assert (t, o.object_id) not in occ  # fully hidden: no row
                 elif (t, o.object_id) in occ:
                     assert occ[(t, o.object_id)] == (0 if o.visible > 0.99 else 1 if o.visible >= 0.5 else 2)
@@ -236,14 +236,14 @@ def test_occlusion_column_follows_visibility(smoke_cfg):
 
 def test_bad_params_are_config_errors(smoke_cfg):
     with pytest.raises(ConfigError, match="targets"):
-        synth.synthesize_sequence({**smoke_cfg.synth, "targets": [5, 3]}, 0)
+        scene.synthesize_sequence({**smoke_cfg.synth, "targets": [5, 3]}, 0)
     with pytest.raises(ConfigError, match="width"):
-        synth.synthesize_sequence({**smoke_cfg.synth, "width": 8}, 0)
+        scene.synthesize_sequence({**smoke_cfg.synth, "width": 8}, 0)
     with pytest.raises(ConfigError, match="speed"):
-        synth.synthesize_sequence({**smoke_cfg.synth, "speed": [0, 3]}, 0)
+        scene.synthesize_sequence({**smoke_cfg.synth, "speed": [0, 3]}, 0)
 
 
 def test_benchmark_resolution_in_memory(smoke_cfg):
-    seq = synth.synthesize_sequence({**smoke_cfg.synth, "width": 1344, "height": 756, "frames": 2}, 11,
+    seq = scene.synthesize_sequence({**smoke_cfg.synth, "width": 1344, "height": 756, "frames": 2}, 11,
                                     encode_jpeg=False)
     assert seq.frames[0].shape == (756, 1344, 3) and seq.jpeg is None and set(seq.pair_homographies) == {2}

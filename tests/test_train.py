@@ -12,9 +12,9 @@ import torch
 from omegaconf import OmegaConf
 
 from pipeline.config import ConfigError, DataError
-from pipeline.ingest import VISDRONE_NAMES
-from pipeline.pack import dataset_yaml
-from pipeline.train import checkpoint_state, train
+from pipeline.contracts import write_dataset_yaml
+from pipeline.train import train
+from pipeline.yolo.trainer import checkpoint_state
 
 IMGSZ = 64
 SMOKE_VARIANTS = ["rgb", "short_mga", "long_mga", "dual_concat", "dual_mga", "dual_mga_uniform_pad"]
@@ -37,7 +37,7 @@ def _write_packed(packed_dir: Path, kinds=("short", "long", "dual"), n_train: in
                 cv2.imwrite(str(root / "images" / split / f"s_{i:07d}.png"), im)
                 xc, yc = (x + 6) / 64, (y + 6) / 36
                 (root / "labels" / split / f"s_{i:07d}.txt").write_text(f"3 {xc:.6f} {yc:.6f} {12 / 64:.6f} {12 / 36:.6f}\n")
-        (root / "dataset.yaml").write_text(dataset_yaml(["train", "val"], VISDRONE_NAMES))
+        write_dataset_yaml(root, ["train", "val"])
 
 
 @pytest.fixture
@@ -50,6 +50,7 @@ def tiny(smoke_cfg, tmp_path: Path):
     smoke_cfg.train.epochs = 1
     smoke_cfg.train.workers = 0
     smoke_cfg.train.plots = False
+    smoke_cfg.data.packed_dir = str(packed)
     return smoke_cfg, packed
 
 
@@ -226,6 +227,13 @@ def test_standalone_validator_is_channel_aware(tiny):
     assert np.all(out[:14, :, 3] == 0) and np.all(out[:14, :, :3] == 114) and np.all(out[14:50, :, 3] == 255)
     results = pred(source=[img], model=best)
     assert len(results) == 1
+    # ... and it is what MotionYOLO(best.pt).predict uses (the stock YOLO wrapper would pad the mask with 114)
+    from pipeline.yolo.trainer import MotionYOLO
+
+    wrapper = MotionYOLO(str(best))
+    wrapper.predict([img], imgsz=IMGSZ, device="cpu", verbose=False)
+    assert isinstance(wrapper.predictor, MotionPredictor)
+    assert np.all(wrapper.predictor.pre_transform([img])[0][:14, :, 3] == 0)
 
 
 def test_cli(tiny, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
@@ -236,6 +244,7 @@ def test_cli(tiny, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data").mkdir()
     packed.rename(tmp_path / "data" / "packed")
+    cfg.data.packed_dir = "data/packed"
     params = tmp_path / "params.yaml"
     params.write_text(OmegaConf.to_yaml(cfg))
     assert main(["--params", str(params), "--variant", "rgb", "train.lr0=0.003"]) == 0

@@ -1,4 +1,5 @@
 # Motion masks (paper Sec. III-C, Algorithm 1; online front end Sec. III-E).
+mode: offline                  # offline: SIFT, each interval matched independently (training masks) | online: the drone's front end (masks.online)
 out_dir: data/masks            # <out_dir>/{short,long,dual}/<split>/<seq>/<frame>.png and stats/<split>/<seq>.json
 intervals:                     # frame-number offsets: interval k pairs frame t with frame t-k of the same sequence
   short: 1                     # short interval (paper: 1)
@@ -23,3 +24,4 @@ online:                        # online ORB cascade front end (pipeline.stream, 
   max_features: 500            # ORB keypoints per frame (Hamming matching is quadratic: 1500 cost 4x the detection)
   orb_levels: 1                # ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
   window: 5                    # short homographies kept; H(t,t-long) is the product of the last `long` of them
+  long_mode: cascade           # how H(t,t-long) is obtained: cascade (paper: product of short H's)

@@ -3,10 +3,21 @@
 - :mod:`pipeline.motion.gmc`: features, homography H_{t,t-k} (RANSAC), warping with a valid region,
   compensated difference.
 - :mod:`pipeline.motion.dual`: Algorithm 1 (short, long and dual masks).
-- :mod:`pipeline.motion.cascade`: the online ORB front end with homography cascading.
+- :mod:`pipeline.motion.frontend`: what both front ends share (parameters, result, seed rule, factory).
+- :mod:`pipeline.motion.offline`: the offline front end (independent matching per interval: the training masks).
+- :mod:`pipeline.motion.cascade`: the online front end with homography cascading (what runs on the drone).
 """
-from pipeline.motion.cascade import OnlineMotionFrontEnd, OnlineResult
+from pipeline.motion.cascade import OnlineFrontEnd
 from pipeline.motion.dual import MaskParams, MotionMasks, dual_interval_mask, masks_from_pairs
+from pipeline.motion.frontend import (
+    LONG_MODES,
+    MODES,
+    FrontEnd,
+    FrontEndParams,
+    FrontEndResult,
+    build_frontend,
+    pair_seed,
+)
 from pipeline.motion.gmc import (
     FAIL_REASONS,
     Features,
@@ -20,10 +31,11 @@ from pipeline.motion.gmc import (
     to_gray,
     warp_with_valid,
 )
+from pipeline.motion.offline import OfflineFrontEnd
 
 __all__ = [
-    "FAIL_REASONS", "Features", "HomographyResult", "MaskParams", "MotionMasks", "OnlineMotionFrontEnd",
-    "OnlineResult", "compensated_diff", "corner_error", "detect_features", "dual_interval_mask",
-    "estimate_homography", "masks_from_pairs", "processing_size", "single_thread_opencv", "to_gray",
-    "warp_with_valid",
+    "FAIL_REASONS", "Features", "FrontEnd", "FrontEndParams", "FrontEndResult", "HomographyResult", "LONG_MODES",
+    "MODES", "MaskParams", "MotionMasks", "OfflineFrontEnd", "OnlineFrontEnd", "build_frontend", "compensated_diff",
+    "corner_error", "detect_features", "dual_interval_mask", "estimate_homography", "masks_from_pairs", "pair_seed",
+    "processing_size", "single_thread_opencv", "to_gray", "warp_with_valid",
 ]

@@ -31,6 +31,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from pipeline.contracts import PAD_COLOUR, pad_fill
 from pipeline.yolo.offline import ensure_offline
 
 ensure_offline()  # before the first ultralytics import (idempotent; pipeline.yolo's __init__ does it too)
@@ -48,29 +49,13 @@ from ultralytics.data.dataset import YOLODataset  # noqa: E402
 
 log = logging.getLogger(__name__)
 
-STOCK_FILL = 114  # the grey ultralytics hard-codes for every pad
-CHANNEL_AWARE = "channel_aware"
-UNIFORM = "uniform"
-PAD_MODES = (CHANNEL_AWARE, UNIFORM)
-
-
-def pad_fill_for(pad: str, channels: int) -> list[int]:
-    """The per-channel fill of a variant's ``pad`` setting.
-
-    ``channel_aware``: 114 for the colour channels, 0 for every channel after the third (the motion mask: "no
-    motion" outside the image). ``uniform``: 114 everywhere, i.e. stock ultralytics.
-    """
-    if pad not in PAD_MODES:
-        raise ValueError(f"pad {pad!r}: expected one of {PAD_MODES}")
-    if pad == UNIFORM:
-        return [STOCK_FILL] * channels
-    return [STOCK_FILL if c < 3 else 0 for c in range(channels)]
+STOCK_FILL = PAD_COLOUR  # the grey ultralytics hard-codes for every pad
 
 
 def resolve_fill(fill: int | Sequence[int] | None, channels: int) -> tuple[int, ...]:
-    """Normalise a ``pad_fill`` value (None = stock, a scalar, or one value per channel) to a per-channel tuple."""
+    """Normalise a ``pad_fill`` value (None = channel-aware, a scalar, or one value per channel) to a tuple."""
     if fill is None:
-        return (STOCK_FILL,) * channels
+        return tuple(pad_fill(channels))
     if isinstance(fill, (int, np.integer)):
         return (int(fill),) * channels
     fill = tuple(int(v) for v in fill)

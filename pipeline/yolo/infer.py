@@ -6,9 +6,11 @@ One frame in, boxes in the frame's own pixel coordinates out, identically for ev
     dets = det(frame_bgr, mask)          # mask: (H, W) uint8 0/255 at the frame size; None for a 3-channel model
     dets.boxes, dets.scores, dets.classes
 
-Pre-processing (:func:`letterbox`, :meth:`Detector.preprocess`) mirrors training and validation:
-- the frame (and its mask) is resized so that its long side fits the model size, then padded to the model size
-  centred, with 114 in the colour channels and 0 in the motion channel (channel-aware padding);
+Pre-processing (:func:`letterbox`, :meth:`Detector.preprocess`) mirrors training and validation, through the one
+channel-aware letterbox of the project (:class:`pipeline.yolo.data.ChannelAwareLetterBox`, the one validation uses):
+- the frame (and its mask) is resized so that its long side fits the model size (``INTER_AREA`` when shrinking, as
+  pack does; ``INTER_LINEAR`` when enlarging), then padded to the model size centred, with the fill of
+  :func:`pipeline.contracts.pad_fill` (114 in the colour channels, 0 in the motion channel);
 - channel order as the model was trained: a 3-channel model gets RGB (ultralytics flips exactly-3-channel images),
   a 4-channel model gets B, G, R, M (ultralytics does not flip other channel counts; see pipeline/yolo/model.py);
 - float32 in [0, 1], NCHW, batch 1.
@@ -37,8 +39,6 @@ log = logging.getLogger(__name__)
 
 WEIGHT_SUFFIXES = {".pt": "torch", ".onnx": "onnxruntime", ".engine": "tensorrt"}
 BACKENDS = tuple(WEIGHT_SUFFIXES.values())
-COLOUR_FILL = 114  # letterbox fill of the colour channels (ultralytics' default)
-MASK_FILL = 0  # letterbox fill of the motion channel (paper Sec. III-E: no spurious motion at the border)
 MAX_WH = 7680  # class offset of the class-aware NMS (ultralytics' value)
 
 
@@ -86,39 +86,35 @@ def letterbox(
     fill: tuple[int, ...] | None = None,
     interpolation: int | None = None,
 ) -> tuple[np.ndarray, LetterboxInfo]:
-    """Resize ``image`` (H, W[, C]) uint8 to fit ``new_shape`` (h, w) keeping its aspect ratio, pad centred.
+    """``image`` (H, W[, C]) uint8 letterboxed to ``new_shape`` (h, w) by :class:`ChannelAwareLetterBox`, and where
+    it was placed.
 
-    ``fill``: one value per channel; default 114 for channels 0-2 and 0 for a 4th (motion) channel. The padding
-    split follows ultralytics' ``LetterBox(auto=False, center=True)`` (``round(d - 0.1)`` / ``round(d + 0.1)``)
-    so that a frame already at the model's long side is padded exactly as in validation. ``interpolation``:
-    default ``INTER_AREA`` when shrinking (what a large frame needs to avoid aliasing) and ``INTER_LINEAR`` when
-    enlarging.
+    ``fill``: one value per channel (default :func:`pipeline.contracts.pad_fill`). ``interpolation``: default
+    ``INTER_AREA`` when shrinking (what a large frame needs to avoid aliasing, and what pack uses) and
+    ``INTER_LINEAR`` when enlarging. ``auto=False``, centred: a frame already at the model's long side is padded
+    exactly as in validation.
     """
+    from pipeline.contracts import pad_fill
+    from pipeline.yolo.data import ChannelAwareLetterBox
+
     if image.ndim == 2:
         image = image[:, :, None]
     h0, w0, c = image.shape
     nh, nw = int(new_shape[0]), int(new_shape[1])
-    gain = min(nh / h0, nw / w0)
-    rw, rh = int(round(w0 * gain)), int(round(h0 * gain))
-    if (rw, rh) != (w0, h0):
-        interp = interpolation if interpolation is not None else (cv2.INTER_AREA if gain < 1 else cv2.INTER_LINEAR)
-        image = cv2.resize(image, (rw, rh), interpolation=interp)
-        if image.ndim == 2:
-            image = image[:, :, None]
-    dw, dh = (nw - rw) / 2, (nh - rh) / 2
-    top, bottom = int(round(dh - 0.1)), int(round(dh + 0.1))
-    left, right = int(round(dw - 0.1)), int(round(dw + 0.1))
-    if fill is None:
-        fill = tuple([COLOUR_FILL] * min(c, 3) + [MASK_FILL] * max(c - 3, 0))
+    fill = tuple(pad_fill(c)) if fill is None else tuple(int(v) for v in fill)
     if len(fill) != c:
         raise ValueError(f"fill has {len(fill)} values for a {c}-channel image")
-    if top or bottom or left or right:
-        out = np.empty((nh, nw, c), np.uint8)
-        out[...] = np.asarray(fill, np.uint8)
-        out[top:top + rh, left:left + rw] = image
-    else:
-        out = np.ascontiguousarray(image)
-    return out, LetterboxInfo((h0, w0), (nh, nw), float(gain), (left, top))
+    if interpolation is None:
+        interpolation = cv2.INTER_AREA if min(nh / h0, nw / w0) < 1 else cv2.INTER_LINEAR
+    lb = ChannelAwareLetterBox((nh, nw), auto=False, scale_fill=False, scaleup=True, center=True,
+                               interpolation=interpolation, fill=fill)
+    labels = {"img": np.ascontiguousarray(image)}
+    params = lb.get_params(labels)
+    out = lb.apply_image(labels, params)["img"]
+    if out.ndim == 2:
+        out = out[:, :, None]
+    return np.ascontiguousarray(out), LetterboxInfo((h0, w0), (nh, nw), float(params["ratio"][0]),
+                                                   (int(params["left"]), int(params["top"])))
 
 
 def xywh2xyxy(x: np.ndarray) -> np.ndarray:

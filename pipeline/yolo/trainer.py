@@ -23,12 +23,33 @@ from ultralytics.models.yolo.detect import DetectionPredictor, DetectionTrainer,
 from ultralytics.utils import DEFAULT_CFG, RANK  # noqa: E402
 from ultralytics.utils.torch_utils import unwrap_model  # noqa: E402
 
-from pipeline.yolo.data import CHANNEL_AWARE, ChannelAwareLetterBox, build_channel_aware_dataset, pad_fill_for  # noqa: E402
+from ultralytics import YOLO  # noqa: E402
+
+from pipeline.contracts import pad_fill  # noqa: E402
+from pipeline.yolo.data import ChannelAwareLetterBox, build_channel_aware_dataset  # noqa: E402
 
 log = logging.getLogger(__name__)
 
 VARIANT_FILE = "variant.yaml"  # <run dir>/variant.yaml: {name, variant, train, model, seed, data}
 DEFAULT_MGA_HIDDEN = 16
+
+
+def checkpoint_state(last: Path) -> str:
+    """``finished`` (optimizer stripped by ultralytics' final step), ``unfinished`` or ``unreadable``."""
+    from ultralytics.utils.patches import torch_load
+
+    try:
+        ckpt = torch_load(last, map_location="cpu")
+    except Exception as exc:  # a truncated file from a kill during the write: unusable, start over
+        log.warning("%s: unreadable checkpoint (%s)", last, exc)
+        return "unreadable"
+    if not isinstance(ckpt, dict):
+        return "unreadable"
+    epoch, epochs = ckpt.get("epoch", -1), int((ckpt.get("train_args") or {}).get("epochs", 0))
+    if epoch == -1 or ckpt.get("optimizer") is None:
+        return "finished"
+    # Killed after the last epoch but before ultralytics' final strip: nothing is left to resume.
+    return "finished" if epoch + 1 >= epochs else "unfinished"
 
 
 def read_run_record(run_dir: str | Path) -> dict[str, Any] | None:
@@ -124,6 +145,10 @@ class MotionValidator(DetectionValidator):
 class MotionPredictor(DetectionPredictor):
     """DetectionPredictor whose letterbox pads per channel (114 colour, 0 motion by default).
 
+    The predictor of :class:`MotionYOLO`; with the stock wrapper pass it explicitly:
+    ``YOLO("best.pt").predict(img4, predictor=MotionPredictor)``. Stock ``YOLO(...).predict`` would pad the mask
+    channel with 114 (spurious motion at every border), and ultralytics offers no hook for the fill.
+
     Args:
         cfg, overrides, _callbacks: as for :class:`~ultralytics.models.yolo.detect.DetectionPredictor`.
         pad_fill: one fill per input channel; None = channel-aware for the image's channel count (pass the run's
@@ -150,7 +175,7 @@ class MotionPredictor(DetectionPredictor):
             and (self.model.format == "pt" or (getattr(self.model, "dynamic", False) and self.model.format != "imx"))
         )
         channels = im[0].shape[2] if im[0].ndim == 3 else 1
-        fill = self.pad_fill or tuple(pad_fill_for(CHANNEL_AWARE, channels))
+        fill = self.pad_fill or tuple(pad_fill(channels))
         letterbox = ChannelAwareLetterBox(
             self.imgsz, auto=auto, scale_fill=self.scale_fill, stride=self.model.stride, fill=fill
         )
@@ -173,3 +198,17 @@ class MotionRTDETRTrainer(_VariantModelMixin, RTDETRTrainer):
 def trainer_class(variant: Mapping[str, Any]) -> type[DetectionTrainer]:
     """The trainer for a variant: RT-DETR's for ``rtdetr-*`` archs, :class:`MotionTrainer` otherwise."""
     return MotionRTDETRTrainer if str(variant.get("arch", "")).startswith("rtdetr") else MotionTrainer
+
+
+class MotionYOLO(YOLO):
+    """``ultralytics.YOLO`` for this project's checkpoints: detect tasks use the channel-aware trainer, validator and
+    predictor, so ``MotionYOLO("models/dual_mga/weights/best.pt").predict(bgrm_image)`` letterboxes the motion
+    channel with 0, as in training and validation. (RT-DETR checkpoints are routed to ultralytics' RTDETR wrapper by
+    ``YOLO`` itself; they are 3-channel, where both fills agree.)"""
+
+    @property
+    def task_map(self) -> dict[str, dict[str, Any]]:
+        m = dict(super().task_map)
+        m["detect"] = {**m["detect"], "trainer": MotionTrainer, "validator": MotionValidator,
+                       "predictor": MotionPredictor}
+        return m

@@ -6,7 +6,8 @@ import pytest
 
 from pipeline.motion import (
     MaskParams,
-    OnlineMotionFrontEnd,
+    FrontEndParams,
+    build_frontend,
     corner_error,
     detect_features,
     estimate_homography,
@@ -14,9 +15,14 @@ from pipeline.motion import (
     single_thread_opencv,
 )
 from pipeline.motion import gmc
-from pipeline.motion.synthetic import texture_sequence
+from fixtures.texture import texture_sequence
 
 single_thread_opencv()
+
+
+def online(**kw):
+    """The online front end on native-resolution frames (the tests' frames are small)."""
+    return build_frontend(FrontEndParams(**{"max_side": None, **kw}), "online")
 SHAPE = (240, 320)
 
 
@@ -26,7 +32,7 @@ def seq():
 
 
 def test_history_rules_and_cascade(seq):
-    fe = OnlineMotionFrontEnd(MaskParams(), short=1, long=5, features="orb", max_features=800)
+    fe = online(short=1, long=5, features="orb", max_features=800)
     out = [fe.push(f) for f in seq.frames]
     assert out[0].short.reason == "missing_reference" and not out[0].masks.short.any()
     for r in out[1:5]:
@@ -56,7 +62,7 @@ def test_one_detection_and_one_match_per_frame(seq, monkeypatch):
     import pipeline.motion.cascade as cascade
     monkeypatch.setattr(cascade, "detect_features", d)
     monkeypatch.setattr(cascade, "estimate_homography", e)
-    fe = OnlineMotionFrontEnd(MaskParams(), features="orb", max_features=500)
+    fe = online(features="orb", max_features=500)
     for f in seq.frames:
         fe.push(f)
     assert calls == {"detect": len(seq.frames), "estimate": len(seq.frames) - 1}
@@ -64,7 +70,7 @@ def test_one_detection_and_one_match_per_frame(seq, monkeypatch):
 
 def test_cascade_equals_product_and_matches_offline_masks(seq):
     """With SIFT online, the product of the short H's is close to a direct estimate (the drift is small)."""
-    fe = OnlineMotionFrontEnd(MaskParams(), features="sift", max_features=2000, seed=0)
+    fe = online(features="sift", max_features=2000, seed=0)
     res = [fe.push(f) for f in seq.frames[:6]]
     Hs = [r.short.H for r in res[1:6]]
     prod = Hs[4] @ Hs[3] @ Hs[2] @ Hs[1] @ Hs[0]
@@ -81,7 +87,7 @@ def test_cascade_equals_product_and_matches_offline_masks(seq):
 
 
 def test_gap_size_change_blank_frame(seq):
-    fe = OnlineMotionFrontEnd(MaskParams(), features="orb", max_features=500)
+    fe = online(features="orb", max_features=500)
     for t in range(1, 7):
         fe.push(seq.frames[t - 1], frame_number=t)
     r = fe.push(seq.frames[7], frame_number=8)  # frame 7 missing
@@ -108,15 +114,15 @@ def test_gap_size_change_blank_frame(seq):
 
 
 def test_max_side_returns_frame_size_masks(seq):
-    fe = OnlineMotionFrontEnd(MaskParams(), features="orb", max_features=500, max_side=160)
+    fe = online(features="orb", max_features=500, max_side=160)
     r = [fe.push(f) for f in seq.frames[:6]][-1]
     assert r.masks.dual.shape == SHAPE and r.long.ok
 
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="short < long"):
-        OnlineMotionFrontEnd(MaskParams(), short=5, long=1)
+        online(short=5, long=1)
     with pytest.raises(ValueError, match="window"):
-        OnlineMotionFrontEnd(MaskParams(), long=5, window=3)
+        online(long=5, window=3)
     with pytest.raises(ValueError):
-        OnlineMotionFrontEnd(MaskParams()).push(np.zeros((20, 20), np.float64))
+        online().push(np.zeros((20, 20), np.float64))

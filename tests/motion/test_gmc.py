@@ -15,7 +15,7 @@ from pipeline.motion import (
     warp_with_valid,
 )
 from pipeline.motion.gmc import check_homography, match_features, processing_size
-from pipeline.motion.synthetic import texture_sequence
+from fixtures.texture import texture_sequence
 
 single_thread_opencv()
 SHAPE = (240, 320)

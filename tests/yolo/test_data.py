@@ -18,9 +18,9 @@ from pipeline.yolo.data import (
     ChannelAwareLetterBox,
     ChannelAwareMosaic,
     ChannelAwareRandomPerspective,
-    pad_fill_for,
     resolve_fill,
 )
+from pipeline.contracts import pad_fill
 from ultralytics.cfg import get_cfg
 from ultralytics.data.augment import LetterBox, Mosaic, RandomHSV, RandomPerspective
 
@@ -46,7 +46,7 @@ def _write_packed(root: Path, n: int = 4, w: int = W, h: int = H, seed: int = 0)
 
 
 def _data(pad: str, channels: int = 4) -> dict:
-    return {"names": {i: f"c{i}" for i in range(10)}, "nc": 10, "channels": channels, "pad_fill": pad_fill_for(pad, channels)}
+    return {"names": {i: f"c{i}" for i in range(10)}, "nc": 10, "channels": channels, "pad_fill": pad_fill(channels, pad)}
 
 
 def _hyp(**kw):
@@ -86,16 +86,16 @@ def packed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _write_packed(tmp_path_factory.mktemp("packed"))
 
 
-def test_pad_fill_for_and_resolve():
-    assert pad_fill_for("channel_aware", 4) == [114, 114, 114, 0]
-    assert pad_fill_for("channel_aware", 3) == [114, 114, 114]
-    assert pad_fill_for("uniform", 4) == [114] * 4
-    assert resolve_fill(None, 4) == (114,) * 4
+def test_pad_fill_and_resolve():
+    assert pad_fill(4, "channel_aware") == [114, 114, 114, 0] == pad_fill(4)
+    assert pad_fill(3, "channel_aware") == [114, 114, 114]
+    assert pad_fill(4, "uniform") == [114] * 4
+    assert resolve_fill(None, 4) == (114, 114, 114, 0)  # no fill given: the channel-aware rule
     assert resolve_fill(7, 2) == (7, 7)
     with pytest.raises(ValueError, match="one per channel"):
         resolve_fill([114, 114, 114], 4)
     with pytest.raises(ValueError):
-        pad_fill_for("zero", 4)
+        pad_fill(4, "zero")
 
 
 @pytest.mark.parametrize("pad", ["channel_aware", "uniform"])

@@ -9,9 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
+from pipeline.bench.quality import real_frames_fraction, synthetic_quality
 from pipeline.motion import (
+    FrontEndParams,
     MaskParams,
-    OnlineMotionFrontEnd,
+    build_frontend,
     corner_error,
     detect_features,
     estimate_homography,
@@ -19,19 +21,23 @@ from pipeline.motion import (
     single_thread_opencv,
     to_gray,
 )
-from pipeline.motion.quality import real_frames_fraction, synthetic_quality
 
 single_thread_opencv()
+
+
+def online(**kw):
+    """The online front end on native-resolution frames (the tests' frames are small)."""
+    return build_frontend(FrontEndParams(**{"max_side": None, **kw}), "online")
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ard100-phantom05" / "sequences" / "phantom05_0600"
 
 
 @pytest.fixture(scope="module")
 def synth_seq():
-    synth = pytest.importorskip("pipeline.synth", reason="pipeline.synth not available")
+    from pipeline import scene
     params = {"width": 640, "height": 360, "frames": 11, "targets": [8, 12], "clutter": [8, 12],
               "target_size": [8, 40], "speed": [0.3, 8.0], "jpeg_quality": 90, "noise_sigma": 2.0,
               "flicker": 0.04, "jitter_px": 2.0}
-    return synth.synthesize_sequence(params, synth.sequence_seed(0, "val", 0))
+    return scene.synthesize_sequence(params, scene.sequence_seed(0, "val", 0))
 
 
 def test_synthetic_sift_homography_error_recall_background(synth_seq):
@@ -66,7 +72,7 @@ def test_real_frames_background_nearly_empty():
 def test_real_frames_online_matches_offline_geometry():
     frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted(REAL.glob("*.jpg"))[:6]]
     small = [cv2.resize(f, (960, 540), interpolation=cv2.INTER_AREA) for f in frames]
-    fe = OnlineMotionFrontEnd(MaskParams(), features="orb", max_features=500)
+    fe = online(features="orb", max_features=500)
     res = [fe.push(f) for f in small][-1]
     direct = estimate_homography(detect_features(small[0], "sift", 4000), detect_features(small[5], "sift", 4000))
     assert res.long.ok and direct.ok

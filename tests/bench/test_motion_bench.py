@@ -5,8 +5,9 @@ import json
 
 import pytest
 
-from pipeline import bench
-from pipeline.motion.synthetic import texture_sequence
+from pipeline.bench import motion as bench
+from pipeline.bench.__main__ import main as bench_main
+from fixtures.texture import texture_sequence
 
 import cv2
 
@@ -15,15 +16,15 @@ def test_bench_resolution_keys(smoke_cfg, tmp_path):
     frames = [cv2.cvtColor(f, cv2.COLOR_GRAY2BGR) for f in texture_sequence(144, 224, n=7, seed=2).frames]
     smoke_cfg.masks.max_features = 800
     row = bench.bench_resolution(frames, smoke_cfg, tmp_path, "tiny")
-    for k in ("sift_detect_ms", "offline_mask_ms", "offline_ratio", "orb_detect_ms", "online_frontend_ms",
+    for k in ("sift_detect_ms", "offline_frontend_ms", "offline_ratio", "orb_detect_ms", "online_frontend_ms",
               "online_ratio", "sift_online_ms"):
         assert row[k] > 0, k
-    assert row["offline_ratio"] == pytest.approx(row["offline_mask_ms"] / row["sift_detect_ms"])
+    assert row["offline_ratio"] == pytest.approx(row["offline_frontend_ms"] / row["sift_detect_ms"])
 
 
 def test_markdown_states_goals(tmp_path):
     r = {"frame_size": [640, 360], "processing_size": [640, 360], "frames": 12, "sift_detect_ms": 100.0,
-         "offline_mask_ms": 150.0, "offline_ratio": 1.5, "orb_detect_ms": 5.0, "online_frontend_ms": 15.0,
+         "offline_frontend_ms": 150.0, "offline_ratio": 1.5, "orb_detect_ms": 5.0, "online_frontend_ms": 15.0,
          "online_ratio": 3.0, "sift_online_ms": 120.0}
     doc = {"machine": {"date": "d", "python": "3", "opencv": "5", "cpus": 2, "cpu": "x"}, "generator": "g",
            "resolutions": {"640x360": r, "1920x1080": {"skipped": "absent"}},
@@ -39,4 +40,4 @@ def test_markdown_states_goals(tmp_path):
 
 def test_subcommand_required():
     with pytest.raises(SystemExit):
-        bench.main([])
+        bench_main([])

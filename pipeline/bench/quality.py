@@ -1,6 +1,6 @@
-"""Quality measures of the motion masks against ground truth (used by the tests and the benchmark report).
+"""Quality measures of the motion masks against ground truth (the motion benchmark and its tests).
 
-Pure functions on in-memory sequences: ``synthetic_quality`` takes a ``pipeline.synth.SyntheticSequence`` (or
+Pure functions on in-memory sequences: ``synthetic_quality`` takes a :class:`pipeline.scene.SyntheticSequence` (or
 anything with ``frames``, ``pair_homographies``, ``moving`` and ``clutter`` of the same form).
 """
 from __future__ import annotations
@@ -9,8 +9,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pipeline.motion.cascade import OnlineMotionFrontEnd
 from pipeline.motion.dual import MaskParams, masks_from_pairs
+from pipeline.motion.frontend import FrontEndParams, build_frontend
 from pipeline.motion.gmc import (
     corner_error,
     detect_features,
@@ -68,7 +68,8 @@ def synthetic_quality(seq: Any, params: MaskParams, short: int = 1, long: int = 
             cl.append(float(m[clutter].mean()))
     drift = {}
     for kind, nf in (("sift", max_features), ("orb", orb_features)):
-        fe = OnlineMotionFrontEnd(params, short, long, features=kind, max_features=nf)
+        fe = build_frontend(FrontEndParams(params, short, long, features=kind, max_features=nf, max_side=None),
+                            "online")
         d = []
         for t, x in enumerate(g, start=1):
             r = fe.push(x)
@@ -102,6 +103,7 @@ def real_frames_fraction(frames: Sequence[np.ndarray], params: MaskParams, short
         rl = estimate_homography(feats[i - long], feats[i], seed=i + 1000)
         off.append(float((masks_from_pairs(small[i], (small[i - short], rs), (small[i - long], rl), params).dual
                           > 0).mean()))
-    fe = OnlineMotionFrontEnd(params, short, long, features="orb", max_features=orb_features)
+    fe = build_frontend(FrontEndParams(params, short, long, features="orb", max_features=orb_features,
+                                       max_side=None), "online")
     on = [float((r.masks.dual > 0).mean()) for r in (fe.push(x) for x in g)][long:]
     return {"frames": len(g), "offline_dual_fraction": float(np.mean(off)), "online_dual_fraction": float(np.mean(on))}

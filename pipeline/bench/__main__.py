@@ -1,0 +1,32 @@
+"""``python -m pipeline.bench <what> [options]``: run one benchmark and write its results under ``--out``."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Optional, Sequence
+
+from pipeline.config import PARAMS_FILE, ConfigError, load_params, setup_logging
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.bench", description=__doc__)
+    parser.add_argument("--params", default=PARAMS_FILE, help="params file (default: %(default)s)")
+    sub = parser.add_subparsers(dest="what", required=True)
+    m = sub.add_parser("motion", help="motion front ends: offline masks, online ORB cascade, SIFT online")
+    m.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    m.add_argument("--frames", type=int, default=12, help="frames per synthetic resolution (default: %(default)s)")
+    args = parser.parse_args(argv)
+    setup_logging()
+    try:
+        cfg = load_params(args.params)
+    except ConfigError as exc:
+        parser.exit(2, f"error: {exc}\n")
+    if args.what == "motion":
+        from pipeline.bench.motion import bench_motion
+
+        bench_motion(cfg, Path(args.out), args.frames)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,63 @@
+"""The one factory from config to a motion front end: ``masks.*`` of params.yaml -> offline or online front end.
+
+Every user of a front end builds it here (the masks stage, online_masks, latency, stream, tracking, the benchmarks),
+so offline and online masks are computed from the same Algorithm 1 parameters and the same seed rule.
+
+- offline: ``masks.features`` / ``masks.max_features`` (SIFT, independent matching per interval);
+- online: ``masks.online.features`` / ``max_features`` / ``orb_levels`` / ``window`` / ``long_mode`` (ORB cascade).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from omegaconf import DictConfig
+
+from pipeline.config import ConfigError
+
+
+def mask_params(cfg: DictConfig) -> Any:
+    """Algorithm 1 thresholds and kernels (``masks.tau_s`` ... ``masks.kernel_shape``) as a MaskParams."""
+    from pipeline.motion.dual import MaskParams
+
+    m = cfg.masks
+    try:
+        return MaskParams(tau_s=float(m.tau_s), tau_l=float(m.tau_l), blur_ksize=int(m.blur_ksize),
+                          open_ksize=int(m.open_ksize), close_ksize=int(m.close_ksize),
+                          kernel_shape=str(m.kernel_shape))
+    except ValueError as exc:
+        raise ConfigError(f"masks: {exc}") from exc
+
+
+def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) -> Any:
+    """FrontEndParams of ``mode`` from ``seed`` and ``masks.*``; ``overrides`` replace single fields
+    (e.g. ``features="sift"`` for the online loop with SIFT). Bad values are a ConfigError naming the key."""
+    from pipeline.motion.frontend import MODES, FrontEndParams
+
+    if mode not in MODES:
+        raise ConfigError(f"front-end mode {mode!r}: expected one of {MODES} (masks.mode)")
+    m = cfg.masks
+    common = dict(mask=mask_params(cfg), short=int(m.intervals.short), long=int(m.intervals.long),
+                  ratio=float(m.ratio), reproj=float(m.ransac_reproj_px), min_inliers=int(m.min_inliers),
+                  max_side=int(m.max_side or 0) or None, seed=int(cfg.seed))
+    if mode == "offline":
+        specific = dict(features=str(m.features), max_features=int(m.max_features))
+    else:
+        o = m.online
+        specific = dict(features=str(o.features), max_features=int(o.max_features), orb_levels=int(o.orb_levels),
+                        window=int(o.window), long_mode=str(o.long_mode))
+    try:
+        return FrontEndParams(**{**common, **specific, **overrides})
+    except ValueError as exc:
+        raise ConfigError(f"masks ({mode} front end): {exc}") from exc
+
+
+def make_frontend(cfg: DictConfig, mode: str = "offline", stream: str = "", **overrides: Any) -> Any:
+    """The ``mode`` front end of ``cfg`` (see :func:`frontend_params`), named ``stream`` for the seed rule."""
+    from pipeline.motion.frontend import build_frontend
+
+    return build_frontend(frontend_params(cfg, mode, **overrides), mode, stream)
+
+
+def stream_id(split: str, sequence: str) -> str:
+    """The name of a dataset sequence in the seed rule (the masks stage's identity of a pair)."""
+    return f"{split}/{sequence}"

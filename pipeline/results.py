@@ -1,0 +1,149 @@
+"""Reading what the evaluation stages wrote, for the report, figures and summarize stages.
+
+Only the *configured* runs are read (never a glob: stale files of removed variants must not be reported). A run
+without numbers carries the reason instead: "not run in this profile", "missing: run ..." or "stale" (its files were
+written by another profile).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from pipeline import contracts
+
+log = logging.getLogger("pipeline.results")
+
+
+@dataclass
+class Entry:
+    """One configured (or paper-only) variant: its metrics merged with its info, or why there are none."""
+
+    name: str
+    metrics: dict[str, Any] | None
+    why: str = ""  # reason shown instead of numbers when metrics is None
+
+    @property
+    def ok(self) -> bool:
+        return self.metrics is not None
+
+
+def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:
+    """Metrics (and info) of ``names`` (configured or not), each with the reason when it cannot be shown."""
+    configured = set(cfg.ablation.variants)
+    mdir = cfg.evaluate.metrics_dir
+    out: dict[str, Entry] = {}
+    for name in names:
+        if name not in configured:
+            out[name] = Entry(name, None, f"not run in this profile (`{cfg.profile}` has no variant `{name}`; "
+                                          "the paper profile runs it)")
+            continue
+        docs = []
+        for f in (contracts.metrics_path(mdir, name), contracts.info_path(mdir, name)):
+            if not f.is_file():
+                break
+            try:
+                docs.append(json.loads(f.read_text()))
+            except (OSError, json.JSONDecodeError) as exc:
+                out[name] = Entry(name, None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{name}`")
+                break
+        if name in out:
+            continue
+        if len(docs) < 2:
+            out[name] = Entry(name, None, f"missing: run `dvc repro evaluate@{name}`")
+            continue
+        m = {**docs[1], **docs[0]}
+        for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
+            online = contracts.online_metrics_path(mdir, name, str(mode))
+            if online.is_file():
+                try:
+                    m.update({f"{k}_online_{mode}": v for k, v in json.loads(online.read_text()).items()})
+                except (OSError, json.JSONDecodeError) as exc:
+                    log.warning("%s: unreadable (%s); the online-mask row is left out", online, exc)
+        if str(m.get("profile")) != str(cfg.profile):
+            out[name] = Entry(name, None, f"stale: {contracts.info_path(mdir, name)} is from profile "
+                                          f"`{m.get('profile')}`, not `{cfg.profile}`; run `dvc repro evaluate@{name}`")
+            continue
+        out[name] = Entry(name, m)
+    return out
+
+
+def num(v: Any) -> float | None:
+    if isinstance(v, Mapping):
+        for k in ("mean_ms", "mean", "median", "value", "ms"):  # the paper reports averages
+            if k in v:
+                return num(v[k])
+        return None
+    if isinstance(v, bool) or v is None:
+        return None
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def load_latency(latency_dir: str | Path) -> list[dict[str, Any]]:
+    """Every ``<variant>-<backend>.json`` of the latency stage (empty when it has not run), sorted by name."""
+    d = Path(latency_dir)
+    out = []
+    for f in sorted(d.glob("*.json")) if d.is_dir() else []:
+        try:
+            doc = json.loads(f.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            log.warning("%s: unreadable latency file (%s); skipped", f, exc)
+            continue
+        if isinstance(doc, dict):
+            stem = f.stem
+            doc.setdefault("variant", stem.split("-", 1)[0])
+            doc.setdefault("backend", stem.split("-", 1)[1] if "-" in stem else "?")
+            doc["_file"] = f.name
+            out.append(doc)
+    return out
+
+
+def read_results_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """ultralytics' ``results.csv`` as column arrays (names stripped); empty dict when missing or empty."""
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    with path.open(newline="") as fh:
+        rows = [{k.strip(): v for k, v in r.items() if k} for r in csv.DictReader(fh)]
+    if not rows:
+        return {}
+    cols = {}
+    for k in rows[0]:
+        try:
+            cols[k] = np.array([float(r[k]) for r in rows])
+        except (TypeError, ValueError):
+            continue
+    return cols
+
+
+
+def run_context(cfg: Any, entries: Mapping[str, Entry]) -> dict[str, str]:
+    """Dataset, profile, epochs, image size and hardware of this run (hardware as recorded by evaluate)."""
+    hw = sorted({str(e.metrics.get("hardware")) for e in entries.values() if e.ok and e.metrics.get("hardware")})
+    if not hw:
+        from pipeline.env import hardware_string
+
+        hw = [hardware_string(str(cfg.train.device)) + " (this machine; nothing evaluated yet)"]
+    return {
+        "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})",
+        "profile": str(cfg.profile),
+        "epochs": str(cfg.train.epochs),
+        "imgsz": str(cfg.train.imgsz),
+        "hardware": "; ".join(hw),
+        "device": str(cfg.train.device),
+    }
+
+
+def subtitle(ctx: Mapping[str, str]) -> str:
+    """The line under every figure's title: which data, profile, schedule."""
+    return f"{ctx['dataset']}, profile {ctx['profile']}, epochs {ctx['epochs']}, imgsz {ctx['imgsz']}"

@@ -1,0 +1,44 @@
+"""ultralytics' exporter for the export stage: ONNX always, a TensorRT engine where TensorRT and a GPU exist.
+
+Both export from a copy of the checkpoint in a work folder: ultralytics writes its output next to the ``.pt``, and
+``models/<variant>/`` is the train stage's output, which must not change.
+"""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from pipeline.yolo.offline import ensure_offline
+
+ensure_offline()
+
+from ultralytics import YOLO  # noqa: E402
+
+
+def export_onnx(pt: Path, onnx_path: Path, imgsz: int, opset: int, dynamic: bool) -> Path:
+    """``pt`` -> ``onnx_path`` (batch 1, simplified with onnxslim, static unless ``dynamic``)."""
+    f = YOLO(str(pt)).export(format="onnx", imgsz=int(imgsz), opset=int(opset), simplify=True, dynamic=bool(dynamic),
+                             batch=1, device="cpu", verbose=False)
+    if Path(f).resolve() != Path(onnx_path).resolve():
+        shutil.move(str(f), onnx_path)
+    return Path(onnx_path)
+
+
+def export_engine(pt: Path, engine_path: Path, imgsz: int, half: bool, dynamic: bool, opset: int) -> Path:
+    """``pt`` -> a TensorRT engine at ``engine_path`` on GPU 0 (FP16 when ``half``). Raises what TensorRT raises."""
+    work = Path(engine_path).parent / "trt"
+    work.mkdir(exist_ok=True)
+    src = work / "model.pt"
+    shutil.copy2(pt, src)
+    f = YOLO(str(src)).export(format="engine", imgsz=int(imgsz), quantize=16 if half else 32, dynamic=bool(dynamic),
+                              simplify=True, opset=int(opset), batch=1, device=0, verbose=False)
+    shutil.move(str(f), engine_path)
+    shutil.rmtree(work, ignore_errors=True)
+    return Path(engine_path)
+
+
+def set_torch_threads(n: int) -> None:
+    """torch's intra-op threads (CPU inference and export)."""
+    import torch
+
+    torch.set_num_threads(max(1, int(n)))
