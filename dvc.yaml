@@ -9,6 +9,7 @@ stages:
       - pipeline/synth.py
       - pipeline/scene.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/io.py
     params:
       - seed
@@ -25,6 +26,7 @@ stages:
       - pipeline/archive.py
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/io.py
       - ${data.raw_dir}
     params:
@@ -43,6 +45,7 @@ stages:
       - pipeline/motion
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/io.py
       - ${data.interim_dir}
       - ${data.raw_dir}
@@ -65,6 +68,7 @@ stages:
         - pipeline/pack.py
         - pipeline/contracts.py
         - pipeline/config.py
+        - pipeline/schema.py
         - pipeline/io.py
         - ${data.interim_dir}
         - ${masks.out_dir}/${item}
@@ -85,6 +89,7 @@ stages:
         - pipeline/motion
         - pipeline/contracts.py
         - pipeline/config.py
+        - pipeline/schema.py
         - pipeline/io.py
         - ${data.interim_dir}
         - ${data.raw_dir}
@@ -106,6 +111,7 @@ stages:
         - pipeline/yolo
         - pipeline/contracts.py
         - pipeline/config.py
+        - pipeline/schema.py
         - pipeline/io.py
         - ${data.packed_dir}/${item.mask}
       params:
@@ -127,6 +133,7 @@ stages:
         - pipeline/yolo
         - pipeline/contracts.py
         - pipeline/config.py
+        - pipeline/schema.py
         - pipeline/env.py
         - pipeline/io.py
         - ${train.out_dir}/${key}/weights/best.pt
@@ -171,6 +178,7 @@ stages:
       - pipeline/yolo
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/env.py
       - pipeline/io.py
       - ${train.out_dir}/${item.variant}/weights/best.pt
@@ -196,6 +204,7 @@ stages:
         - pipeline/yolo
         - pipeline/contracts.py
         - pipeline/config.py
+        - pipeline/schema.py
         - pipeline/env.py
         - pipeline/io.py
         # the parity inputs are the run's val images (data.yaml -> <data.packed_dir>/<mask>/images/val); they are
@@ -221,6 +230,7 @@ stages:
       - pipeline/timing.py
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/env.py
       - pipeline/io.py
       - ${export.out_dir}
@@ -243,6 +253,7 @@ stages:
       - pipeline/paper.py
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/env.py
       - pipeline/io.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
@@ -269,6 +280,7 @@ stages:
       - pipeline/scoring.py
       - pipeline/contracts.py
       - pipeline/config.py
+      - pipeline/schema.py
       - pipeline/env.py
       - pipeline/io.py
       - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames

@@ -1,8 +1,8 @@
 data:
   source: synthetic
   raw_dir: data/raw/synthetic
-  packed_dir: data/packed
   interim_dir: data/interim
+  packed_dir: data/packed
   splits:
   - train
   - val
@@ -62,9 +62,7 @@ masks:
     window: 5
     long_mode: cascade
 model:
-  base: yolov8n
   mga_hidden: 16
-  nc: 10
 train:
   epochs: 20
   batch: 8
@@ -125,15 +123,16 @@ evaluate:
   conf: 0.001
   iou: 0.7
   max_det: 1000
+  metrics_dir: reports/metrics
+  crosscheck_tol: 0.01
+  ignore_overlap: 0.5
   online_variants:
   - dual_mga
   online_modes:
   - cascade
   qualitative_frames: 3
   qualitative_conf: 0.25
-  metrics_dir: reports/metrics
-  crosscheck_tol: 0.01
-  ignore_overlap: 0.5
+  qualitative_match_iou: 0.5
 export:
   variants:
   - rgb
@@ -143,9 +142,13 @@ export:
   dynamic: false
   parity_atol: 0.001
   parity_frames: 8
+  parity_match_iou: 0.99
+  predict_conf: 0.25
+  predict_max_det: 300
   tensorrt_half: true
   latency_frames: 40
   latency_warmup: 5
+  mga_overhead_goal: 1.05
   latency_dir: reports/latency
 profile: demo
 seed: 0

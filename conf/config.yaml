@@ -1,6 +1,7 @@
 # Root Hydra config. `python -m pipeline.compose [overrides]` (or `dvc exp run -S ...`) composes it into
 # params.yaml, which is the only file the stages read. The experiment profile is applied last and may switch
-# any group (see conf/experiment/).
+# any group (see conf/experiment/). Every key's comment starts with its type, as in ultralytics' default.yaml;
+# pipeline/schema.py holds the same types and params.yaml is checked against it when a stage loads it.
 defaults:
   - data: synthetic
   - synth: demo
@@ -13,4 +14,4 @@ defaults:
   - experiment: demo
   - _self_
 
-seed: 0            # the one seed of the project: synthetic data, RANSAC, training
+seed: 0            # (int) the one seed of the project: synthetic data, RANSAC, training (runs add their own offset)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import logging
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError
@@ -35,10 +35,69 @@ class ConfigError(ValueError):
     """A params file or an override that cannot be used; the message says which key or file and why."""
 
 
-def load_params(path: str | Path = PARAMS_FILE, overrides: Sequence[str] = ()) -> DictConfig:
-    """Read ``path`` in struct mode and apply dotlist ``overrides`` (``key.sub=value``).
+def _check_override(item: str) -> None:
+    """Refuse what only composition can do: a config-group switch (``ablation=paper``) or Hydra's ``+``/``~``."""
+    from pipeline.schema import GROUPS
 
-    A key that does not exist, in the file's consumers or in an override, raises :class:`ConfigError` naming it.
+    key = item.split("=", 1)[0]
+    if key.startswith(("+", "~")):
+        raise ConfigError(f"override {item!r}: adding or deleting keys is Hydra composition, not a stage override; "
+                          f"use `python -m pipeline.compose {item}` or `dvc exp run -S '{item}'`")
+    if key in GROUPS:
+        raise ConfigError(
+            f"override {item!r} switches the config group {key!r}, which only composition can do: run "
+            f"`python -m pipeline.compose {item}` (rewrites params.yaml) or `dvc exp run -S {item}`, then the stage")
+
+
+def validate_params(cfg: DictConfig, where: str = PARAMS_FILE) -> DictConfig:
+    """``cfg`` checked against :mod:`pipeline.schema`: types (converted where lossless), missing keys, unknown keys
+    and the keys with a fixed set of values. Every problem is a one-line :class:`ConfigError` naming the key."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    from pipeline.schema import CHOICES, Params
+
+    try:
+        typed = OmegaConf.merge(OmegaConf.structured(Params), cfg)
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None) or "?"
+        msg = str(getattr(exc, "msg", None) or exc).splitlines()[0]
+        raise ConfigError(f"{where}: {key}: {msg} (the types are in pipeline/schema.py and the conf/ comments)") from None
+    missing = sorted(OmegaConf.missing_keys(typed))
+    if missing:
+        raise ConfigError(f"{where}: missing keys {missing}; recompose it with `python -m pipeline.compose`")
+    for pattern, allowed in CHOICES.items():
+        for key, value in _expand(typed, pattern):
+            if value not in allowed:
+                raise ConfigError(f"{where}: {key}: {value!r} is not one of {list(allowed)}")
+    OmegaConf.set_struct(typed, True)
+    return typed
+
+
+def _expand(cfg: Any, pattern: str) -> list[tuple[str, Any]]:
+    """(key, value) pairs of a dotted ``pattern`` where ``*`` stands for every item of a dict or list."""
+    out: list[tuple[str, Any]] = []
+
+    def walk(node: Any, parts: list[str], prefix: str) -> None:
+        if not parts:
+            out.append((prefix.lstrip("."), node))
+            return
+        head, rest = parts[0], parts[1:]
+        if head == "*":
+            items = node.items() if hasattr(node, "items") else enumerate(node or ())
+            for k, v in items:
+                walk(v, rest, f"{prefix}.{k}")
+        elif node is not None and head in node:
+            walk(node[head], rest, f"{prefix}.{head}")
+
+    walk(cfg, pattern.split("."), "")
+    return out
+
+
+def load_params(path: str | Path = PARAMS_FILE, overrides: Sequence[str] = ()) -> DictConfig:
+    """Read ``path`` in struct mode, apply dotlist ``overrides`` (``key.sub=value``) and check it against the schema.
+
+    A key that does not exist (in the file or in an override), a value of the wrong type, a config-group switch
+    given to a stage: each raises one :class:`ConfigError` naming it.
     """
     path = Path(path)
     if not path.is_file():
@@ -53,12 +112,13 @@ def load_params(path: str | Path = PARAMS_FILE, overrides: Sequence[str] = ()) -
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r}: expected key=value (e.g. synth.seed=3)")
+        _check_override(item)
         try:
             cfg.merge_with_dotlist([item])
         except (ConfigKeyError, ConfigAttributeError) as exc:
             key = item.split("=", 1)[0]
             raise ConfigError(f"override {item!r}: no key {key!r} in {path} (misspelt? the keys live in conf/)") from exc
-    return cfg
+    return validate_params(cfg, str(path))
 
 
 def variant(cfg: DictConfig, name: str) -> DictConfig:

@@ -28,8 +28,8 @@ Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved 
 Parity (the stage fails when it does not hold): on ``export.parity_frames`` real packed val images, fed through
 the same pre-processing to both runtimes, the largest |onnx - torch| over the raw head output (boxes in input
 pixels and class scores) must be <= ``export.parity_atol``, and after NMS (at the evaluation operating point
-``evaluate.conf``/``iou``/``max_det`` and at the predict default conf 0.25) both must give the same detections:
-one-to-one matches with the same class and IoU >= 0.99. The TensorRT engine (FP16) is compared too, for the record
+``evaluate.conf``/``iou``/``max_det`` and at the deployment one ``export.predict_conf``/``predict_max_det``) both must
+give the same detections: one-to-one matches with the same class and IoU >= ``export.parity_match_iou``. The TensorRT engine (FP16) is compared too, for the record
 only (FP16 does not meet an FP32 tolerance).
 """
 from __future__ import annotations
@@ -53,8 +53,6 @@ from pipeline.scoring import greedy_match
 log = logging.getLogger("pipeline.export")
 
 INPUT_NAME = "images"
-PREDICT_CONF = 0.25  # ultralytics' predict default, the stream's default operating point
-MATCH_IOU = 0.99  # two detections are "the same" at this IoU (and the same class)
 
 
 class ParityError(DataError):
@@ -78,7 +76,7 @@ def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | Non
     return frame, np.ascontiguousarray(img[:, :, 3])
 
 
-def match_detections(a: Any, b: Any, iou: float = MATCH_IOU) -> int:
+def match_detections(a: Any, b: Any, iou: float) -> int:
     """How many detections of ``a`` have a one-to-one partner in ``b`` with the same class and IoU >= ``iou``."""
     if len(a) == 0 or len(b) == 0:
         return 0
@@ -86,7 +84,7 @@ def match_detections(a: Any, b: Any, iou: float = MATCH_IOU) -> int:
 
 
 def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
-            ops: Sequence[tuple[float, float, int]]) -> dict[str, Any]:
+            ops: Sequence[tuple[float, float, int]], match_iou: float) -> dict[str, Any]:
     """Raw-output differences and NMS agreement of two detectors on the same inputs."""
     from pipeline.yolo.infer import non_max_suppression
 
@@ -104,7 +102,7 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
             c = counts[op]
             c[0] += len(da)
             c[1] += len(db)
-            c[2] += match_detections(da, db)
+            c[2] += match_detections(da, db, match_iou)
     nms = [{"conf": op[0], "iou": op[1], "max_det": op[2], ref.backend: c[0], other.backend: c[1],
             "matched": c[2], "match": c[0] == c[1] == c[2]} for op, c in counts.items()]
     return {"max_abs_diff": float(d_all), "max_abs_diff_boxes": float(d_box), "max_abs_diff_scores": float(d_cls),
@@ -178,8 +176,8 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         folder = files[0].parent
         inputs = [read_packed(p, ref.channels) for p in files]
         ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
-               (PREDICT_CONF, float(cfg.evaluate.iou), 300)]
-        par = compare(ref, ort_det, inputs, ops)
+               (float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det))]
+        par = compare(ref, ort_det, inputs, ops, float(e.parity_match_iou))
         parity = {"frames": len(inputs), "source": str(folder), "atol": float(e.parity_atol), **par}
         parity["within_atol"] = par["max_abs_diff"] <= float(e.parity_atol)
         parity["passed"] = bool(parity["within_atol"] and par["detections_match"])
@@ -235,7 +233,7 @@ def build_engine(pt: Path, tmp: Path, out: Path, imgsz: int, cfg: DictConfig, re
     try:
         engine = export_engine(pt, tmp / "model.engine", imgsz, bool(e.tensorrt_half), bool(e.dynamic), int(e.opset))
         det = load_detector(engine, device="cuda:0")
-        par = compare(ref, det, inputs, ops)
+        par = compare(ref, det, inputs, ops, float(e.parity_match_iou))
     except Exception as exc:  # noqa: BLE001  any TensorRT/driver failure must not fail the ONNX export
         log.warning("TensorRT engine not built: %s", exc)
         return f"skipped: TensorRT build failed ({type(exc).__name__}: {exc})"

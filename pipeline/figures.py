@@ -31,7 +31,6 @@ log = logging.getLogger("pipeline.figures")
 
 FIGURES_DIR = Path("reports/figures")
 FIGURES = ("pr_curves", "mask_visualisation", "qualitative", "training_curves")
-QUAL_MATCH_IOU = 0.5  # a detection of both models = IoU >= this (class-agnostic, one-to-one)
 PR_STYLE = {  # Fig. 5 of the paper: baseline yellow dashed, w/o mixed pad grey dash-dot, ours solid red
     "rgb": ("YOLOv8n baseline (rgb)", "#e6b800", "--"),
     "dual_mga_uniform_pad": ("Ours w/o mixed pad (dual_mga_uniform_pad)", "#7f7f7f", "-."),
@@ -151,8 +150,7 @@ def figure_masks(cfg: Any, path: Path, subtitle: str) -> Path:
     return _save(fig, path)
 
 
-def match_detections(ours: np.ndarray, base: np.ndarray, thr: float = QUAL_MATCH_IOU
-                     ) -> tuple[list[int], list[int], list[int]]:
+def match_detections(ours: np.ndarray, base: np.ndarray, thr: float) -> tuple[list[int], list[int], list[int]]:
     """One-to-one greedy matching by IoU (highest first, class-agnostic): (ours matched = "both", ours only,
     baseline only), as indices into ``ours`` / ``ours`` / ``base``."""
     pairs = greedy_match(ours, base, thr)
@@ -162,7 +160,7 @@ def match_detections(ours: np.ndarray, base: np.ndarray, thr: float = QUAL_MATCH
 
 def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
     """Fig. 4: rgb vs dual_mga on the val frames evaluate chose; yellow = only ours, green = only baseline,
-    white = both (IoU >= 0.5)."""
+    white = both (IoU >= ``evaluate.qualitative_match_iou``)."""
     import cv2
 
     title = "Qualitative comparison (Fig. 4)"
@@ -183,7 +181,7 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
         images = {p.stem: p for p in contracts.run_val_images(cfg.train.out_dir, "dual_mga")}
     except Exception as exc:  # noqa: BLE001  a figure never fails the stage
         return placeholder(path, title, f"missing: {exc}")
-    conf = float(cfg.evaluate.qualitative_conf)
+    conf, match_iou = float(cfg.evaluate.qualitative_conf), float(cfg.evaluate.qualitative_match_iou)
     plt = _plt()
     from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
@@ -198,7 +196,7 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
             continue
         bgr = np.ascontiguousarray(img[:, :, :3])
         boxes = {n: np.asarray(dets[n][name]["boxes"], float).reshape(-1, 4) for n in names}
-        both, ours_only, base_only = match_detections(boxes["dual_mga"], boxes["rgb"])
+        both, ours_only, base_only = match_detections(boxes["dual_mga"], boxes["rgb"], match_iou)
         counts += [len(both), len(ours_only), len(base_only)]
         ax.imshow(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
         lw = max(1.0, img.shape[1] / 400)
@@ -213,7 +211,7 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
     handles = [Line2D([], [], color=c, lw=3, label=lab) for c, lab in
                (("yellow", "only ours (dual_mga)"), ("lime", "only baseline (rgb)"), ("white", "both"))]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=9, facecolor="0.4", labelcolor="white")
-    fig.suptitle(f"rgb vs dual_mga, conf {conf}, match IoU >= {QUAL_MATCH_IOU} - {subtitle}", fontsize=10)
+    fig.suptitle(f"rgb vs dual_mga, conf {conf}, match IoU >= {match_iou} - {subtitle}", fontsize=10)
     log.info("qualitative: %d shared, %d only ours, %d only baseline detections", *counts)
     return _save(fig, path)
 

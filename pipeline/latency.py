@@ -65,7 +65,6 @@ log = logging.getLogger("pipeline.latency")
 
 SCHEMA = 2
 BASELINE = "rgb"
-MGA_GOAL = 1.05
 MAX_CYCLES = 1000  # safety bound on replays of the val frames
 BACKEND_FILES = {"torch": "model.pt", "onnxruntime": "model.onnx", "tensorrt": "model.engine"}
 
@@ -167,7 +166,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": []}
     per: dict[tuple[str, str], dict[str, list[float]]] = {
         k: {"preprocess_ms": [], "detector_ms": [], "postprocess_ms": [], "end_to_end_ms": []} for k in keys}
-    conf, iou, max_det = 0.25, float(cfg.evaluate.iou), 300
+    conf, iou, max_det = float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det)
     from tqdm import tqdm
 
     # Pass 1: the front ends, frame by frame (the ORB masks are kept: they are the detectors' inputs).
@@ -242,7 +241,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
                 "detector_ratio": round(ratio, 4),
                 "end_to_end_ratio": round(r["end_to_end_ms"]["median"] / base["end_to_end_ms"]["median"], 4),
                 "fps_baseline": base["fps"]["median"], "detector_fps_baseline": base["detector_fps"]["median"],
-                "goal": MGA_GOAL, "meets_goal": bool(ratio <= MGA_GOAL),
+                "goal": float(cfg.export.mga_overhead_goal), "meets_goal": bool(ratio <= float(cfg.export.mga_overhead_goal)),
             }
     return records
 

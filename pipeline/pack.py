@@ -3,7 +3,7 @@
     python -m pipeline.pack --kind dual [key=value ...]
 
 Inputs (docs/contracts.md, :mod:`pipeline.contracts`): ``<data.interim_dir>/<split>/manifest.csv`` and ``labels/<seq>/<frame:07d>.txt`` from
-ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks. Output ``data/packed/<kind>/``:
+ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks. Output ``<data.packed_dir>/<kind>/``:
 ``images/<split>/<seq>_<frame:07d>.png``, ``labels/<split>/<seq>_<frame:07d>.txt`` and ``dataset.yaml`` with
 ``channels: 4`` and ``pad_fill: [114, 114, 114, 0]``. The RGB baseline reads the same PNGs with ``channels: 3``
 (OpenCV drops the 4th channel), so there is one packed copy per mask kind, not per variant.
@@ -15,9 +15,9 @@ by aliasing luck; the mask is then no longer strictly binary at blob edges, whic
 (it resizes M bilinearly to each feature map). Upscaling uses ``INTER_LINEAR``, what ultralytics' loader would do.
 
 Idempotent and resumable: every file is written atomically; a state file outside the DVC output
-(``data/packed/.pack-state/<kind>.json``) records the pack parameters and each output's source signature (size and
+(``<data.packed_dir>/.pack-state/<kind>.json``) records the pack parameters and each output's source signature (size and
 mtime of frame, mask and label), so an unchanged file is skipped and a killed run continues where it stopped. The
-state lives outside ``data/packed/<kind>/`` so that the output's content (and DVC hash) depends only on the data.
+state lives outside ``<data.packed_dir>/<kind>/`` so that the output's content (and DVC hash) depends only on the data.
 Stale outputs (frames no longer in a manifest) are pruned.
 """
 from __future__ import annotations
@@ -215,7 +215,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     return run_stage(
         "pipeline.pack",
-        "Frames + motion masks -> 4-channel PNGs (B,G,R,M), YOLO labels and dataset.yaml in data/packed/<kind>/. "
+        "Frames + motion masks -> 4-channel PNGs (B,G,R,M), YOLO labels and dataset.yaml in <data.packed_dir>/<kind>/. "
         "Reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz.",
         lambda cfg, kind: pack(cfg, kind),
         argv,

@@ -200,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_stage(
         "pipeline.train",
         "Train one ablation variant from scratch into <train.out_dir>/<variant>/ (resumes an interrupted run). "
-        "Reads seed, train.*, model.*, ablation.variants.<variant> and data/packed/<mask>/dataset.yaml.",
+        "Reads seed, train.*, model.*, ablation.variants.<variant> and <data.packed_dir>/<mask>/dataset.yaml.",
         lambda cfg, variant: train(cfg, variant),
         argv,
         extra,

@@ -11,6 +11,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.compose import compose_params
+from pipeline.contracts import CLASS_NAMES
 
 IMGSZ = 64  # model size of the test checkpoints (the smallest that keeps all three strides meaningful)
 FRAME_W, FRAME_H = 160, 96  # synthetic frames
@@ -92,8 +93,8 @@ def build_env(root: Path) -> DictConfig:
         wr.writerows(rows)
     for name in ("rgb", "dual_mga"):
         v = cfg.ablation.variants[name]
-        model = build_model(v, nc=int(cfg.model.nc), mga_hidden=int(cfg.model.mga_hidden))
-        model.names = {i: f"class{i}" for i in range(int(cfg.model.nc))}
+        model = build_model(v, nc=len(CLASS_NAMES), mga_hidden=int(cfg.model.mga_hidden))
+        model.names = {i: f"class{i}" for i in range(len(CLASS_NAMES))}
         run = Path(cfg.train.out_dir) / name
         save_checkpoint(model, run / "weights" / "best.pt", IMGSZ)
         (run / "data.yaml").write_text(

@@ -1,6 +1,7 @@
 """params.yaml is the composition of conf/, and the loader refuses misspelt keys."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -43,17 +44,59 @@ def test_paper_profile_is_the_papers_schedule():
     assert {"yolov8s", "yolo11n", "rtdetr_l"} <= set(cfg.ablation.variants)
 
 
-def test_every_conf_key_has_a_comment():
-    """Every key line in conf/ carries a one-line comment (nanoGPT style)."""
-    missing = []
+def test_every_conf_key_has_a_comment_that_starts_with_its_type():
+    """Every key line in conf/ carries a one-line comment (nanoGPT style) starting with its type, as in
+    ultralytics' default.yaml: ``epochs: 20  # (int) epochs per variant``."""
+    bad = []
     for path in sorted((REPO / "conf").rglob("*.yaml")):
         for n, line in enumerate(path.read_text().splitlines(), 1):
             s = line.strip()
             if not s or s.startswith("#") or s.startswith("- ") or s == "defaults:":
                 continue
-            if ":" in s and "#" not in s:
-                missing.append(f"{path.relative_to(REPO)}:{n}: {s}")
-    assert not missing, "keys without a comment:\n" + "\n".join(missing)
+            if ":" in s and not re.search(r"#\s*\([a-z_\[\], |]+\) \S", s):
+                bad.append(f"{path.relative_to(REPO)}:{n}: {s}")
+    assert not bad, "keys without a '# (type) comment':\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("profile", ["demo", "smoke", "paper"])
+def test_schema_matches_conf_key_for_key(profile):
+    """pipeline/schema.py and conf/ agree: every composed key has a schema type and no schema key is missing."""
+    from pipeline.config import validate_params
+
+    cfg = composed(f"experiment={profile}")
+    typed = validate_params(cfg)
+    assert OmegaConf.to_container(typed) == OmegaConf.to_container(validate_params(typed))
+    assert set(_keys(OmegaConf.to_container(typed))) == set(_keys(OmegaConf.to_container(cfg)))
+
+
+def _keys(d: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in d.items():
+        out += _keys(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+    return out
+
+
+def test_wrong_type_and_group_switch_are_one_clear_line(tmp_path, caplog):
+    from pipeline.masks import main as masks_main
+    from pipeline.train import main as train_main
+
+    p = tmp_path / "params.yaml"
+    p.write_text(compose_params(["experiment=smoke"]))
+    with pytest.raises(ConfigError, match=r"train\.epochs: Value 'abc'"):
+        load_params(p, ["train.epochs=abc"])
+    with pytest.raises(ConfigError, match=r"masks\.features: 'surf' is not one of"):
+        load_params(p, ["masks.features=surf"])
+    with pytest.raises(ConfigError, match=r"ablation\.variants\.rgb\.fusion"):
+        load_params(p, ["ablation.variants.rgb.fusion=sum"])
+    with pytest.raises(ConfigError, match=r"pipeline.compose ablation=paper"):
+        load_params(p, ["ablation=paper"])
+    with pytest.raises(ConfigError, match=r"dvc exp run -S"):
+        load_params(p, ["+train.foo=1"])
+    assert load_params(p, ["train.epochs=3"]).train.epochs == 3
+    assert train_main(["--params", str(p), "--variant", "rgb", "train.epochs=abc"]) == 2
+    errors = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert len(errors) == 1 and "train.epochs" in errors[0].getMessage() and "\n" not in errors[0].getMessage()
+    assert masks_main(["--params", str(p), "experiment=paper"]) == 2
 
 
 def test_load_params_struct_mode(tmp_path):

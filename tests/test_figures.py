@@ -39,7 +39,7 @@ def test_match_detections_colours():
     base = np.array([[1, 0, 11, 10], [200, 200, 210, 210], [100, 100, 104, 104]], float)
     both, ours_only, base_only = match_detections(ours, base, 0.5)
     assert both == [0] and ours_only == [1, 2] and base_only == [1, 2]
-    assert match_detections(np.zeros((0, 4)), base) == ([], [], [0, 1, 2])
+    assert match_detections(np.zeros((0, 4)), base, 0.5) == ([], [], [0, 1, 2])
 
 
 def test_qualitative_frames_are_spread_not_picked():

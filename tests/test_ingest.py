@@ -292,10 +292,17 @@ def test_bad_input(work, case):
 
 
 def _write_params(work: Path, **data) -> Path:
-    d = {"source": "visdrone", "raw_dir": "raw", "interim_dir": "interim", "splits": ["train"], "skip_bad": False,
-         "n_jobs": 1, **data}
+    """The composed paper profile (real VisDrone layout) with its data section pointed at ``work``."""
+    from omegaconf import OmegaConf
+
+    from conftest import composed
+
+    cfg = composed("experiment=paper")
+    for k, v in {"raw_dir": "raw", "interim_dir": "interim", "splits": ["train"], "skip_bad": False, "n_jobs": 1,
+                 **data}.items():
+        cfg.data[k] = v
     p = work / "params.yaml"
-    p.write_text(json.dumps({"data": d}))  # JSON is YAML
+    OmegaConf.save(cfg, p)
     return p
 
 

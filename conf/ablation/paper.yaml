@@ -1,17 +1,9 @@
-# Paper ablation set: Tables II and III plus the Table I peers (RGB, same data and schedule).
-# Keys of a variant:
-#   arch:     ultralytics model it is built from (yolov8n | yolov8s | yolo11n | rtdetr-l), from scratch
-#   mask:     packed dataset it reads (data/packed/<mask>): short | long | dual
-#   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
-#   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
-#   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
-variants:             # name -> variant; each name becomes train@<name> and evaluate@<name>
-  rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # Table I/II baseline
-  short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 2
-  long_mga:             {arch: yolov8n, mask: long,  channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 3
-  dual_concat:          {arch: yolov8n, mask: dual,  channels: 4, fusion: concat, pad: channel_aware}  # Table II row 4
-  dual_mga:             {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: channel_aware}  # ours
-  dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # Table III
-  yolov8s:              {arch: yolov8s,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # Table I peer
-  yolo11n:              {arch: yolo11n,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # Table I peer
-  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware}  # Table I peer
+# Paper ablation set: the demo set (Tables II and III) plus the Table I peers (RGB, same data and schedule).
+defaults:
+  - demo
+  - _self_
+
+variants:             # (dict[str, variant]) name -> variant; each name becomes train@<name> and evaluate@<name>
+  yolov8s:              {arch: yolov8s,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
+  yolo11n:              {arch: yolo11n,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
+  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer

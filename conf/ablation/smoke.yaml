@@ -1,14 +1,4 @@
-# Smoke ablation set: every Table II/III variant, so CI exercises each code path (1 epoch).
-# Keys of a variant:
-#   arch:     ultralytics model it is built from (yolov8n | yolov8s | yolo11n | rtdetr-l), from scratch
-#   mask:     packed dataset it reads (data/packed/<mask>): short | long | dual
-#   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
-#   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
-#   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
-variants:             # name -> variant; each name becomes train@<name> and evaluate@<name>
-  rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # Table I/II baseline
-  short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 2
-  long_mga:             {arch: yolov8n, mask: long,  channels: 4, fusion: mga,    pad: channel_aware}  # Table II row 3
-  dual_concat:          {arch: yolov8n, mask: dual,  channels: 4, fusion: concat, pad: channel_aware}  # Table II row 4
-  dual_mga:             {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: channel_aware}  # ours
-  dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # Table III
+# Smoke ablation set: the demo set (every Table II/III variant), so CI exercises each code path (1 epoch).
+defaults:
+  - demo
+  - _self_

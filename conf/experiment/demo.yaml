@@ -1,9 +1,9 @@
 # @package _global_
-# Demo profile (the default): synthetic drone video, 6 ablation variants, 15 CPU epochs at 320; under an hour.
+# Demo profile (the default): synthetic drone video, the ablation variants, 20 CPU epochs at 320 (see the README).
 defaults:
   - override /data: synthetic
   - override /synth: demo
   - override /train: demo
   - override /ablation: demo
 
-profile: demo                  # profile name, written into every metrics file and table header
+profile: demo                  # (str) profile name, written into every info file and table header

@@ -5,4 +5,4 @@ defaults:
   - override /train: paper
   - override /ablation: paper
 
-profile: paper                 # profile name, written into every metrics file and table header
+profile: paper                 # (str) profile name, written into every info file and table header

@@ -6,7 +6,7 @@ defaults:
   - override /train: smoke
   - override /ablation: smoke
 
-profile: smoke                 # profile name, written into every metrics file and table header
-export:                        # export/latency settings shrunk for CI
-  latency_frames: 8            # fewer timed frames in CI
-  latency_warmup: 2            # fewer warm-up frames in CI
+profile: smoke                 # (str) profile name, written into every info file and table header
+export:                        # (dict) export/latency settings shrunk for CI
+  latency_frames: 8            # (int) fewer timed frames in CI
+  latency_warmup: 2            # (int) fewer warm-up frames in CI

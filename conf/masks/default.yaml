@@ -1,27 +1,27 @@
 # Motion masks (paper Sec. III-C, Algorithm 1; online front end Sec. III-E).
-mode: offline                  # offline: SIFT, each interval matched independently (training masks) | online: the drone's front end (masks.online)
-out_dir: data/masks            # <out_dir>/{short,long,dual}/<split>/<seq>/<frame>.png and stats/<split>/<seq>.json
-intervals:                     # frame-number offsets: interval k pairs frame t with frame t-k of the same sequence
-  short: 1                     # short interval (paper: 1)
-  long: 5                      # long interval (paper: 5)
-features: sift                 # offline detector: sift (paper) | orb
-max_features: 4000             # cap on keypoints per frame (0 = no cap); bounds matching time on 2.7K frames
-ratio: 0.75                    # Lowe ratio test threshold for descriptor matches
-ransac_reproj_px: 3.0          # RANSAC inlier threshold in pixels (at processing resolution)
-min_inliers: 15                # fewer RANSAC inliers than this = failed pair = zero mask for that interval
-max_side: 1344                 # longest side processed; larger frames are downscaled, masks resized back (nearest)
-tau_s: 12                      # short-interval threshold on the blurred difference (grey levels, low)
-tau_l: 25                      # long-interval threshold on the raw difference (grey levels, > tau_s)
-blur_ksize: 5                  # Gaussian kernel of the short branch (paper: 5x5)
-open_ksize: 3                  # opening kernel of the long branch
-close_ksize: 7                 # closing kernel of the fused mask
-kernel_shape: ellipse          # morphology kernel shape: ellipse | rect | cross
-n_jobs: 2                      # joblib workers (results are bit-identical for any value)
-backend: loky                  # joblib backend: loky (local processes) | threading | dask (needs the [dask] extra)
-dask_scheduler: null           # dask scheduler address (tcp://host:port); null = a local cluster
-online:                        # online ORB cascade front end (pipeline.stream, latency, online-mask evaluation)
-  features: orb                # detector of the online front end: orb (paper) | sift (for the 135 ms comparison)
-  max_features: 500            # ORB keypoints per frame (Hamming matching is quadratic: 1500 cost 4x the detection)
-  orb_levels: 1                # ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
-  window: 5                    # short homographies kept; H(t,t-long) is the product of the last `long` of them
-  long_mode: cascade           # how H(t,t-long) is obtained: cascade (paper: product of short H's)
+mode: offline                  # (str) offline: SIFT, each interval matched independently (training masks) | online: masks.online
+out_dir: data/masks            # (str) <out_dir>/{short,long,dual}/<split>/<seq>/<frame>.png and stats/<split>/<seq>.json
+intervals:                     # (dict) frame-number offsets: interval k pairs frame t with frame t-k of the same sequence
+  short: 1                     # (int) short interval (paper: 1)
+  long: 5                      # (int) long interval (paper: 5)
+features: sift                 # (str) offline detector: sift (paper) | orb
+max_features: 4000             # (int) cap on keypoints per frame (0 = no cap); bounds matching time on 2.7K frames
+ratio: 0.75                    # (float) Lowe ratio test threshold for descriptor matches
+ransac_reproj_px: 3.0          # (float) RANSAC inlier threshold in pixels (at processing resolution)
+min_inliers: 15                # (int) fewer RANSAC inliers than this = failed pair = zero mask for that interval
+max_side: 1344                 # (int) longest side processed (0 = native); larger frames are downscaled, masks resized back
+tau_s: 12                      # (float) short-interval threshold on the blurred difference (grey levels, low)
+tau_l: 25                      # (float) long-interval threshold on the raw difference (grey levels, > tau_s)
+blur_ksize: 5                  # (int) Gaussian kernel of the short branch (paper: 5x5)
+open_ksize: 3                  # (int) opening kernel of the long branch
+close_ksize: 7                 # (int) closing kernel of the fused mask
+kernel_shape: ellipse          # (str) morphology kernel shape: ellipse | rect | cross
+n_jobs: 2                      # (int) joblib workers (results are bit-identical for any value)
+backend: loky                  # (str) joblib backend: loky (local processes) | threading | dask (a Dask cluster)
+dask_scheduler: null           # (str | null) dask scheduler address (tcp://host:port); null = a local cluster
+online:                        # (dict) online front end (pipeline.stream, latency, online_masks, masks.mode=online)
+  features: orb                # (str) detector of the online front end: orb (paper) | sift (for the 135 ms comparison)
+  max_features: 500            # (int) ORB keypoints per frame (Hamming matching is quadratic: 1500 cost 4x the detection)
+  orb_levels: 1                # (int) ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
+  window: 5                    # (int) short homographies kept; H(t,t-long) is the product of the last `long` of them
+  long_mode: cascade           # (str) how H(t,t-long) is obtained: cascade (paper: product of short H's)

@@ -1,18 +1,4 @@
-# Training schedule of the demo profile (CPU, from scratch); see DESIGN.md for the sizing measurements.
-epochs: 20                     # epochs per variant
-batch: 8                       # images per batch (paper: 8)
-imgsz: 320                     # training and packing size (long side); paper: 640
-optimizer: AdamW               # explicit optimizer (`auto` ignores lr0)
-warmup_epochs: 1.0             # epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
-lr0: 0.002                     # initial learning rate
-device: cpu                    # torch device: cpu | 0 | 0,1 ...
-workers: 2                     # dataloader workers
-close_mosaic: 5                # last epochs without mosaic
-mosaic: 1.0                    # mosaic probability
-hsv_h: 0.015                   # HSV hue gain (colour channels only, every variant)
-hsv_s: 0.7                     # HSV saturation gain
-hsv_v: 0.4                     # HSV value gain
-fliplr: 0.5                    # horizontal flip probability
-patience: 0                    # early stopping patience (0 = off)
-plots: false                   # ultralytics plots (labels, batches, curves); off to save CPU time
-out_dir: models                # run directories: <out_dir>/<variant>/
+# Training schedule of the demo profile: CPU, from scratch, 20 epochs at 320 (sizing measurements in the README).
+defaults:
+  - base
+  - _self_

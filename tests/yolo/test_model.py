@@ -14,11 +14,12 @@ import torch
 import yaml
 
 import pipeline.yolo  # noqa: F401  (offline switches + registration before any ultralytics import)
+from pipeline.config import compose_params
 from pipeline.yolo import MGA, MotionGuidedDetectionModel, build_model, model_yaml_for, register
 from pipeline.yolo.complexity import count_gflops, count_params, input_channels, ultralytics_gflops
 
 REPO = Path(__file__).resolve().parents[2]
-PAPER_VARIANTS = yaml.safe_load((REPO / "conf/ablation/paper.yaml").read_text())["variants"]
+PAPER_VARIANTS = yaml.safe_load(compose_params(["experiment=paper"]))["ablation"]["variants"]
 RGB = {"arch": "yolov8n", "channels": 3, "fusion": "none"}
 MGA_V = {"arch": "yolov8n", "channels": 4, "fusion": "mga"}
 CONCAT = {"arch": "yolov8n", "channels": 4, "fusion": "concat"}
@@ -345,6 +346,14 @@ def test_onnx_export_has_four_channels(tmp_path: Path, mga_model: MotionGuidedDe
     import onnxruntime as ort
     from ultralytics import YOLO
 
+    mga_model = deepcopy(mga_model)
+    with torch.no_grad():  # an MGA whose attention clearly depends on the mask (see test_mask_changes_output)
+        for m in mga_model.mga_layers():
+            m.conv3.weight.fill_(0.5)
+            m.conv3.bias.zero_()
+            m.conv1.weight.fill_(1.0 / m.hidden)
+            m.conv1.bias.fill_(-1.0)
+    torch.manual_seed(3)
     ckpt = tmp_path / "best.pt"
     _save_ckpt(mga_model, ckpt)
     f = YOLO(str(ckpt)).export(format="onnx", imgsz=S, simplify=True)

@@ -1,0 +1,18 @@
+# Training schedule shared by every profile (ultralytics trainer, from scratch); the profiles change what differs.
+epochs: 20                     # (int) epochs per variant
+batch: 8                       # (int) images per batch (paper: 8)
+imgsz: 320                     # (int) training and packing size (long side); paper: 640
+optimizer: AdamW               # (str) explicit optimizer (ultralytics' `auto` ignores lr0)
+warmup_epochs: 1.0             # (float) epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
+lr0: 0.002                     # (float) initial learning rate
+device: cpu                    # (str) torch device: cpu | 0 | 0,1 (several GPUs: DDP, see the README)
+workers: 2                     # (int) dataloader workers
+close_mosaic: 5                # (int) last epochs without mosaic
+mosaic: 1.0                    # (float) mosaic probability
+hsv_h: 0.015                   # (float) HSV hue gain (colour channels only, every variant)
+hsv_s: 0.7                     # (float) HSV saturation gain
+hsv_v: 0.4                     # (float) HSV value gain
+fliplr: 0.5                    # (float) horizontal flip probability
+patience: 0                    # (int) early stopping patience (0 = off)
+plots: false                   # (bool) ultralytics plots (labels, batches, curves); off to save CPU time
+out_dir: models                # (str) run directories: <out_dir>/<variant>/

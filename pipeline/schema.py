@@ -1,0 +1,193 @@
+"""The typed schema of params.yaml (OmegaConf structured configs): every key of conf/ with its type.
+
+:func:`pipeline.config.load_params` checks the params file against it, so a wrong type is one clear error line naming
+the key (``train.epochs: Value 'abc' could not be converted to Integer``) before any work starts, and keys with a
+fixed set of values are checked against it (:data:`CHOICES`). The comments in conf/ start with the same types; a
+test checks that conf/ and this file agree key for key.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from omegaconf import MISSING
+
+
+@dataclass
+class DataConf:
+    source: str = MISSING
+    raw_dir: str = MISSING
+    interim_dir: str = MISSING
+    packed_dir: str = MISSING
+    splits: List[str] = MISSING
+    skip_bad: bool = MISSING
+    n_jobs: int = MISSING
+
+
+@dataclass
+class SynthConf:
+    seed: int = MISSING
+    out_dir: str = MISSING
+    width: int = MISSING
+    height: int = MISSING
+    frames: int = MISSING
+    train_sequences: int = MISSING
+    val_sequences: int = MISSING
+    targets: List[int] = MISSING
+    clutter: List[int] = MISSING
+    classes: List[int] = MISSING
+    target_size: List[float] = MISSING
+    speed: List[float] = MISSING
+    jpeg_quality: int = MISSING
+    noise_sigma: float = MISSING
+    flicker: float = MISSING
+    jitter_px: float = MISSING
+
+
+@dataclass
+class IntervalsConf:
+    short: int = MISSING
+    long: int = MISSING
+
+
+@dataclass
+class OnlineConf:
+    features: str = MISSING
+    max_features: int = MISSING
+    orb_levels: int = MISSING
+    window: int = MISSING
+    long_mode: str = MISSING
+
+
+@dataclass
+class MasksConf:
+    mode: str = MISSING
+    out_dir: str = MISSING
+    intervals: IntervalsConf = field(default_factory=IntervalsConf)
+    features: str = MISSING
+    max_features: int = MISSING
+    ratio: float = MISSING
+    ransac_reproj_px: float = MISSING
+    min_inliers: int = MISSING
+    max_side: int = MISSING
+    tau_s: float = MISSING
+    tau_l: float = MISSING
+    blur_ksize: int = MISSING
+    open_ksize: int = MISSING
+    close_ksize: int = MISSING
+    kernel_shape: str = MISSING
+    n_jobs: int = MISSING
+    backend: str = MISSING
+    dask_scheduler: Optional[str] = MISSING
+    online: OnlineConf = field(default_factory=OnlineConf)
+
+
+@dataclass
+class ModelConf:
+    mga_hidden: int = MISSING
+
+
+@dataclass
+class TrainConf:
+    epochs: int = MISSING
+    batch: int = MISSING
+    imgsz: int = MISSING
+    optimizer: str = MISSING
+    warmup_epochs: float = MISSING
+    lr0: float = MISSING
+    device: str = MISSING
+    workers: int = MISSING
+    close_mosaic: int = MISSING
+    mosaic: float = MISSING
+    hsv_h: float = MISSING
+    hsv_s: float = MISSING
+    hsv_v: float = MISSING
+    fliplr: float = MISSING
+    patience: int = MISSING
+    plots: bool = MISSING
+    out_dir: str = MISSING
+
+
+@dataclass
+class VariantConf:
+    arch: str = MISSING
+    mask: str = MISSING
+    channels: int = MISSING
+    fusion: str = MISSING
+    pad: str = MISSING
+
+
+@dataclass
+class AblationConf:
+    variants: Dict[str, VariantConf] = MISSING
+
+
+@dataclass
+class EvaluateConf:
+    conf: float = MISSING
+    iou: float = MISSING
+    max_det: int = MISSING
+    metrics_dir: str = MISSING
+    crosscheck_tol: float = MISSING
+    ignore_overlap: float = MISSING
+    online_variants: List[str] = MISSING
+    online_modes: List[str] = MISSING
+    qualitative_frames: int = MISSING
+    qualitative_conf: float = MISSING
+    qualitative_match_iou: float = MISSING
+
+
+@dataclass
+class ExportConf:
+    variants: List[str] = MISSING
+    out_dir: str = MISSING
+    opset: int = MISSING
+    dynamic: bool = MISSING
+    parity_atol: float = MISSING
+    parity_frames: int = MISSING
+    parity_match_iou: float = MISSING
+    predict_conf: float = MISSING
+    predict_max_det: int = MISSING
+    tensorrt_half: bool = MISSING
+    latency_frames: int = MISSING
+    latency_warmup: int = MISSING
+    mga_overhead_goal: float = MISSING
+    latency_dir: str = MISSING
+
+
+@dataclass
+class Params:
+    """params.yaml as a whole."""
+
+    data: DataConf = field(default_factory=DataConf)
+    synth: SynthConf = field(default_factory=SynthConf)
+    masks: MasksConf = field(default_factory=MasksConf)
+    model: ModelConf = field(default_factory=ModelConf)
+    train: TrainConf = field(default_factory=TrainConf)
+    ablation: AblationConf = field(default_factory=AblationConf)
+    evaluate: EvaluateConf = field(default_factory=EvaluateConf)
+    export: ExportConf = field(default_factory=ExportConf)
+    profile: str = MISSING
+    seed: int = MISSING
+
+
+CHOICES: dict[str, tuple[Any, ...]] = {
+    "data.source": ("synthetic", "visdrone"),
+    "masks.mode": ("offline", "online"),
+    "masks.features": ("sift", "orb"),
+    "masks.kernel_shape": ("ellipse", "rect", "cross"),
+    "masks.backend": ("loky", "threading", "multiprocessing", "dask"),
+    "masks.online.features": ("sift", "orb"),
+    "masks.online.long_mode": ("cascade", "direct", "refine"),
+    "ablation.variants.*.arch": ("yolov8n", "yolov8s", "yolo11n", "rtdetr-l"),
+    "ablation.variants.*.mask": ("short", "long", "dual"),
+    "ablation.variants.*.channels": (3, 4),
+    "ablation.variants.*.fusion": ("none", "mga", "concat"),
+    "ablation.variants.*.pad": ("channel_aware", "uniform"),
+    "evaluate.online_modes.*": ("cascade", "direct", "refine"),
+}
+"""Keys with a fixed set of values (``*`` = every item of a dict or list)."""
+
+GROUPS: tuple[str, ...] = ("data", "synth", "masks", "model", "train", "ablation", "evaluate", "export",
+                           "experiment")
+"""The Hydra config groups of conf/ (``group=option`` switches them when composing, never in a stage)."""
