@@ -57,6 +57,25 @@ stages:
       - ${masks.out_dir}:
           persist: true
 
+  motion_state:  # moving or static, for every ground-truth box (synthetic truth, or tracks + the masks' homographies)
+    cmd: python -m pipeline.motion_state
+    deps:
+      - pipeline/motion_state.py
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/schema.py
+      - pipeline/io.py
+      - ${data.interim_dir}
+      - ${data.raw_dir}
+      - ${masks.out_dir}
+    params:
+      - data.splits
+      - masks.intervals
+      - evaluate.motion_state_dir
+      - evaluate.motion_threshold_px_per_frame
+    outs:
+      - ${evaluate.motion_state_dir}
+
   pack:  # colour + mask -> 4-channel PNGs at the training size, labels, dataset yaml (one per mask kind)
     foreach:
       - short
@@ -102,10 +121,10 @@ stages:
       outs:
         - ${data.packed_dir}/dual_online_${item}
 
-  train:  # one ablation variant, from scratch, ultralytics trainer subclass (resumes an interrupted run)
-    foreach: ${ablation.variants}
+  train:  # one run (a variant with a training seed), from scratch, ultralytics trainer subclass (resumes)
+    foreach: ${ablation.runs}
     do:
-      cmd: python -m pipeline.train --variant ${key}
+      cmd: python -m pipeline.train --run ${key}
       deps:
         - pipeline/train.py
         - pipeline/yolo
@@ -113,20 +132,23 @@ stages:
         - pipeline/config.py
         - pipeline/schema.py
         - pipeline/io.py
-        - ${data.packed_dir}/${item.mask}
+        # every mask kind: DVC cannot look the run's variant's mask up; one masks stage makes all three together
+        - ${data.packed_dir}/short
+        - ${data.packed_dir}/long
+        - ${data.packed_dir}/dual
       params:
-        - seed
         - model
         - train
-        - ablation.variants.${key}
+        - ablation.runs.${key}
+        - ablation.variants.${item.variant}
       outs:
         - ${train.out_dir}/${key}:
             persist: true
 
-  evaluate:  # val mAP50/mAP50-95, P/R at max-F1, params/GFLOPs, faster-coco-eval cross-check, qualitative detections
-    foreach: ${ablation.variants}
+  evaluate:  # val mAP, P/R at max-F1, moving vs static, MGA attention, params/GFLOPs, COCO cross-check, detections
+    foreach: ${ablation.runs}
     do:
-      cmd: python -m pipeline.evaluate --variant ${key}
+      cmd: python -m pipeline.evaluate --run ${key}
       deps:
         - pipeline/evaluate.py
         - pipeline/scoring.py
@@ -138,10 +160,12 @@ stages:
         - pipeline/io.py
         - ${train.out_dir}/${key}/weights/best.pt
         - ${train.out_dir}/${key}/data.yaml
-        - ${data.packed_dir}/${item.mask}
+        - ${data.packed_dir}/short
+        - ${data.packed_dir}/long
+        - ${data.packed_dir}/dual
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
+        - ${evaluate.motion_state_dir}
       params:
-        - seed
         - profile
         - data.source
         - data.raw_dir
@@ -151,7 +175,8 @@ stages:
         - train.device
         - masks.intervals
         - evaluate
-        - ablation.variants.${key}
+        - ablation.runs.${key}
+        - ablation.variants.${item.variant}
       metrics:
         - ${evaluate.metrics_dir}/${key}.json:
             cache: false
@@ -166,6 +191,22 @@ stages:
             cache: false
         - ${evaluate.metrics_dir}/detections/${key}.json:
             cache: false
+
+  summarize:  # every variant over its seeds, paired differences to rgb with 95 % intervals
+    cmd: python -m pipeline.summarize
+    deps:
+      - pipeline/summarize.py
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/schema.py
+      - pipeline/io.py
+      - ${evaluate.metrics_dir}/info   # written with each run's metrics (DVC links summarize after every evaluate)
+    params:
+      - ablation.runs
+      - evaluate.metrics_dir
+    metrics:
+      - ${evaluate.metrics_dir}/summary.json:
+          cache: false
 
   evaluate_online:  # a variant scored on the online front end's val masks of one long mode
     matrix:
@@ -265,7 +306,10 @@ stages:
       - train.epochs
       - train.imgsz
       - train.device
+      - train.batch
+      - train.nbs
       - ablation.variants
+      - ablation.runs
       - evaluate
       - export.latency_dir
     outs:
@@ -300,6 +344,7 @@ stages:
       - masks.out_dir
       - masks.intervals
       - ablation.variants
+      - ablation.runs
       - evaluate
     outs:
       - reports/figures:

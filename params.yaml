@@ -17,19 +17,29 @@ synth:
   train_sequences: 6
   val_sequences: 3
   targets:
-  - 8
-  - 14
+  - 5
+  - 10
+  static_targets:
+  - 5
+  - 10
   clutter:
-  - 8
-  - 14
+  - 0
+  - 0
   classes:
+  - 1
+  - 2
   - 4
+  - 5
+  - 6
+  - 10
   target_size:
-  - 12
-  - 120
+  - 26
+  - 160
   speed:
-  - 0.3
+  - 0.6
   - 8.0
+  motion_blur: 0.5
+  low_contrast: 0.25
   jpeg_quality: 90
   noise_sigma: 2.0
   flicker: 0.04
@@ -66,11 +76,13 @@ model:
 train:
   epochs: 20
   batch: 8
+  nbs: 8
   imgsz: 320
   optimizer: AdamW
   warmup_epochs: 1.0
   lr0: 0.002
   device: cpu
+  cpu_threads: 0
   workers: 2
   close_mosaic: 5
   mosaic: 1.0
@@ -119,6 +131,53 @@ ablation:
       channels: 4
       fusion: mga
       pad: uniform
+    dual_mga_identity_init:
+      arch: yolov8n
+      mask: dual
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+      init: identity
+  runs:
+    rgb:
+      variant: rgb
+      seed: 0
+    rgb_s1:
+      variant: rgb
+      seed: 1
+    rgb_s2:
+      variant: rgb
+      seed: 2
+    dual_concat:
+      variant: dual_concat
+      seed: 0
+    dual_concat_s1:
+      variant: dual_concat
+      seed: 1
+    dual_concat_s2:
+      variant: dual_concat
+      seed: 2
+    dual_mga:
+      variant: dual_mga
+      seed: 0
+    dual_mga_s1:
+      variant: dual_mga
+      seed: 1
+    dual_mga_s2:
+      variant: dual_mga
+      seed: 2
+    short_mga:
+      variant: short_mga
+      seed: 0
+    long_mga:
+      variant: long_mga
+      seed: 0
+    dual_mga_uniform_pad:
+      variant: dual_mga_uniform_pad
+      seed: 0
+    dual_mga_identity_init:
+      variant: dual_mga_identity_init
+      seed: 0
 evaluate:
   conf: 0.001
   iou: 0.7
@@ -126,6 +185,9 @@ evaluate:
   metrics_dir: reports/metrics
   crosscheck_tol: 0.01
   ignore_overlap: 0.5
+  motion_state_dir: data/motion_state
+  motion_threshold_px_per_frame: 0.5
+  split_recall_conf: 0.25
   online_variants:
   - dual_mga
   online_modes:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -69,6 +70,14 @@ def validate_params(cfg: DictConfig, where: str = PARAMS_FILE) -> DictConfig:
         for key, value in _expand(typed, pattern):
             if value not in allowed:
                 raise ConfigError(f"{where}: {key}: {value!r} is not one of {list(allowed)}")
+    variants = typed.ablation.variants
+    for name, r in typed.ablation.runs.items():
+        if r.variant not in variants:
+            raise ConfigError(f"{where}: ablation.runs.{name}.variant: {r.variant!r} is not a variant "
+                              f"({sorted(variants)})")
+        if name in variants and r.variant != name:
+            raise ConfigError(f"{where}: ablation.runs.{name}: a run named like a variant must be that variant, "
+                              f"not {r.variant!r}")
     OmegaConf.set_struct(typed, True)
     return typed
 
@@ -130,6 +139,33 @@ def variant(cfg: DictConfig, name: str) -> DictConfig:
             "(switch the set with `python -m pipeline.compose ablation=<set>` or `dvc exp run -S ablation=<set>`)"
         )
     return variants[name]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: a variant trained with one seed (``ablation.runs.<name>``)."""
+
+    name: str
+    variant_name: str
+    variant: DictConfig
+    seed: int
+
+
+def run_spec(cfg: DictConfig, name: str) -> RunSpec:
+    """The run ``name`` of ``ablation.runs``, with a clear error listing the configured runs."""
+    runs = cfg.ablation.runs
+    if name not in runs:
+        raise ConfigError(
+            f"unknown run {name!r}; the configured runs are {sorted(runs)} (a run is a variant with a seed; switch "
+            "the set with `python -m pipeline.compose ablation=<set>` or `dvc exp run -S ablation=<set>`)"
+        )
+    r = runs[name]
+    return RunSpec(name, str(r.variant), variant(cfg, str(r.variant)), int(r.seed))
+
+
+def runs_of(cfg: DictConfig, variant_name: str) -> list[RunSpec]:
+    """Every configured run of ``variant_name``, in the order of ``ablation.runs``."""
+    return [run_spec(cfg, n) for n, r in cfg.ablation.runs.items() if str(r.variant) == variant_name]
 
 
 def setup_logging(level: int = logging.INFO) -> None:

@@ -475,6 +475,11 @@ def online_metrics_path(metrics_dir: str | Path, run: str, mode: str) -> Path:
     return Path(metrics_dir) / "online" / run / f"{mode}.json"
 
 
+def summary_path(metrics_dir: str | Path) -> Path:
+    """Every variant over its seeds, and its paired difference to the baseline (stage summarize): a DVC metric."""
+    return Path(metrics_dir) / "summary.json"
+
+
 def info_path(metrics_dir: str | Path, run: str) -> Path:
     """The strings and settings of a run's evaluation (not a DVC metric): ``<metrics_dir>/info/<run>.json``."""
     return Path(metrics_dir) / "info" / f"{run}.json"

@@ -1,17 +1,18 @@
-"""Stage `evaluate@<variant>`: score a trained variant on the val split, cross-check with faster-coco-eval.
+"""Stage `evaluate@<run>`: score a trained run on the val split, cross-check with faster-coco-eval.
 
-    python -m pipeline.evaluate --variant dual_mga [evaluate.max_det=500 ...]
-    python -m pipeline.evaluate --variant dual_mga --online cascade   # the same model on the online masks' val set
+    python -m pipeline.evaluate --run dual_mga_s1 [evaluate.max_det=500 ...]      # --variant is the same option
+    python -m pipeline.evaluate --run dual_mga --online cascade   # the same model on the online masks' val set
 
-Reads ``<train.out_dir>/<variant>/weights/best.pt`` and the run's dataset yaml (``data.yaml``: channels and
-``pad_fill``) and writes (paths: :mod:`pipeline.contracts`)
+Reads ``<train.out_dir>/<run>/weights/best.pt``, the run's dataset yaml (``data.yaml``: channels and ``pad_fill``)
+and the motion state of every val box (stage motion_state), and writes (paths: :mod:`pipeline.contracts`)
 
-- ``<evaluate.metrics_dir>/<variant>.json``: numbers only (a DVC metric; keys :data:`METRIC_KEYS`);
-- ``<evaluate.metrics_dir>/info/<variant>.json``: what the numbers are about (dataset, profile, hardware, weights,
-  operating point, speeds): strings and settings, not a metric;
-- ``<evaluate.metrics_dir>/pr/<variant>.json``: ``{"pr": [{"recall", "precision"}, ...]}``, the class-mean PR curve
+- ``<evaluate.metrics_dir>/<run>.json``: numbers only (a DVC metric; keys :data:`METRIC_KEYS`, plus ``mga_attention``
+  for MGA variants);
+- ``<evaluate.metrics_dir>/info/<run>.json``: what the numbers are about (run, variant, seed, dataset, profile,
+  hardware, weights, operating point, speeds): strings and settings, not a metric;
+- ``<evaluate.metrics_dir>/pr/<run>.json``: ``{"pr": [{"recall", "precision"}, ...]}``, the class-mean PR curve
   at IoU 0.5 on 101 recall points (a DVC plot);
-- ``<evaluate.metrics_dir>/detections/<variant>.json``: the detections (conf >= ``evaluate.qualitative_conf``) on
+- ``<evaluate.metrics_dir>/detections/<run>.json``: the detections (conf >= ``evaluate.qualitative_conf``) on
   ``evaluate.qualitative_frames`` val images spread evenly over the val set, for the figures stage.
 
 Protocols
@@ -26,6 +27,12 @@ Protocols
 - Ignored regions (VisDrone category 0): in both numbers above a detection inside an ignored region is a false
   positive. ``coco_map50_ignore`` / ``coco_map50_95_ignore`` apply the VisDrone toolkit's rule on top (ground truth
   and detections more than ``evaluate.ignore_overlap`` inside the frame's ignored regions are removed).
+- Moving against static (``map50_moving``, ``map50_static``, ``recall_moving``, ``recall_static``, ``boxes_*``): the
+  same predictions, ground truth split by motion state (:func:`pipeline.scoring.split_scores`: COCO's AP50; a
+  detection that matches a box of the other state is neither a true nor a false positive; recall at
+  ``evaluate.split_recall_conf``). How the state was decided is in the motion_state file (truth on synthetic data).
+- Inside MGA (``mga_attention``, MGA variants): the mean attention A per level inside moving boxes, static boxes, on
+  the background, and where the resized mask is set / not set (:mod:`pipeline.yolo.attention`).
 - Online masks (``--online <mode>``, stage ``evaluate_online@<variant>-<mode>``, a matrix over
   ``evaluate.online_variants`` and ``evaluate.online_modes``): the same validator on the val set the online_masks
   stage packed with the online front end's dual masks of that long-interval mode, written to
@@ -43,16 +50,18 @@ from typing import Any, Sequence
 import numpy as np
 
 from pipeline import contracts
-from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.env import hardware_string
 from pipeline.io import atomic_write_json, atomic_write_text
-from pipeline.scoring import coco_scores, drop_ignored, pr_rows, scale_regions
+from pipeline.contracts import MOVING, STATIC
+from pipeline.scoring import coco_scores, drop_ignored, pr_rows, scale_regions, split_scores
 
 log = logging.getLogger("pipeline.evaluate")
 
 METRIC_KEYS: tuple[str, ...] = (
     "map50", "map50_95", "precision", "recall", "f1",
     "coco_map50", "coco_map50_95", "coco_map50_ignore", "coco_map50_95_ignore", "crosscheck_diff", "crosscheck_ok",
+    "map50_moving", "map50_static", "recall_moving", "recall_static", "boxes_moving", "boxes_static",
     "params", "gflops", "gflops_imgsz", "epochs_run", "val_images", "val_instances",
 )
 """Keys every metrics JSON has (numbers only; online-mask keys are added for ``evaluate.online_variants``)."""
@@ -110,16 +119,30 @@ def qualitative(cfg: Any, predictions: Sequence[Any]) -> dict[str, Any]:
     return contracts.to_jsonable({"conf": c, "images": images})
 
 
+def motion_states(cfg: Any, gts: Sequence[Any]) -> list[np.ndarray]:
+    """The motion state of every ground-truth box of the validated images (label-row order), from motion_state."""
+    doc = contracts.read_motion_state(cfg.evaluate.motion_state_dir, "val")
+    out = []
+    for g in gts:
+        seq, frame = contracts.parse_packed_stem(g.name)
+        st = np.asarray(doc["frames"].get(f"{seq}/{frame}", []), int)
+        if st.size != len(g.cls):
+            raise DataError(f"{contracts.motion_state_path(cfg.evaluate.motion_state_dir, 'val')}: {st.size} motion "
+                            f"states for the {len(g.cls)} boxes of {g.name}; rerun `dvc repro motion_state`")
+        out.append(st)
+    return out
+
+
 def _epochs_run(run_dir: Path) -> int:
     res = run_dir / "results.csv"
     return max(0, len(res.read_text().splitlines()) - 1) if res.is_file() else 0
 
 
 def load(cfg: Any, variant: str) -> tuple[Any, Any, Path, dict[str, Any]]:
-    """(variant config, ultralytics model, run data yaml, its content) of a trained variant, checked."""
+    """(variant config, ultralytics model, run data yaml, its content) of a trained run, checked."""
     from pipeline.yolo.validate import load_model
 
-    v = get_variant(cfg, variant)
+    v = run_spec(cfg, variant).variant
     weights = contracts.require_weights(cfg.train.out_dir, variant)
     data_yaml = contracts.run_data_yaml(cfg.train.out_dir, variant)
     data = contracts.read_data_yaml(data_yaml)
@@ -190,8 +213,13 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
     dts_i, dt_removed = drop_ignored(val.predictions, regions, float(ev.ignore_overlap))
     coco_i = coco_scores(gts_i, dts_i, val.nc, int(ev.max_det))
 
+    states = motion_states(cfg, gts)
+    split = {st: split_scores(gts, states, val.predictions, code, iou=0.5, recall_conf=float(ev.split_recall_conf),
+                              max_det=int(ev.max_det)) for st, code in (("moving", MOVING), ("static", STATIC))}
+
     net = model.model
     r6 = lambda x: round(float(x), 6)  # noqa: E731
+    nan_none = lambda x: None if x != x else r6(x)  # noqa: E731  (a split without boxes has no AP)
     metrics: dict[str, Any] = {
         "map50": r6(val.map50), "map50_95": r6(val.map50_95), "precision": r6(val.precision),
         "recall": r6(val.recall),
@@ -199,13 +227,27 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         "coco_map50": r6(coco["map50"]), "coco_map50_95": r6(coco["map50_95"]),
         "coco_map50_ignore": r6(coco_i["map50"]), "coco_map50_95_ignore": r6(coco_i["map50_95"]),
         "crosscheck_diff": r6(diff), "crosscheck_ok": int(ok),
+        "map50_moving": nan_none(split["moving"]["ap50"]), "map50_static": nan_none(split["static"]["ap50"]),
+        "recall_moving": nan_none(split["moving"]["recall"]), "recall_static": nan_none(split["static"]["recall"]),
+        "boxes_moving": split["moving"]["boxes"], "boxes_static": split["static"]["boxes"],
         "params": int(count_params(net)), "gflops": round(float(count_gflops(net, TABLE1_IMGSZ, channels)), 3),
         "gflops_imgsz": round(float(count_gflops(net, imgsz, channels)), 3),
         "epochs_run": _epochs_run(contracts.run_dir(cfg.train.out_dir, variant)),
         "val_images": len(val.predictions), "val_instances": int(sum(len(g.cls) for g in gts)),
     }
+    if str(v.fusion) == "mga":
+        from pipeline.yolo.attention import attention_stats, packed_inputs
+
+        files = contracts.run_val_images(cfg.train.out_dir, variant)
+        metrics["mga_attention"] = attention_stats(net, packed_inputs(files, gts, states), imgsz)
+        log.info("MGA attention (mean A): %s", metrics["mga_attention"])
+    spec = run_spec(cfg, variant)
+    state_doc = contracts.read_motion_state(ev.motion_state_dir, "val")
     info = {
-        "variant": variant, "arch": str(v.arch), "mask": str(v.mask), "channels": channels, "fusion": str(v.fusion),
+        "run": variant, "variant": spec.variant_name, "seed": spec.seed,
+        "motion_state": {k: state_doc[k] for k in ("method", "threshold_px_per_frame", "interval", "counts",
+                                                   "estimate_agreement")},
+        "arch": str(v.arch), "mask": str(v.mask), "channels": channels, "fusion": str(v.fusion),
         "pad": str(v.pad), "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})", "profile": str(cfg.profile),
         "epochs": int(cfg.train.epochs), "imgsz": imgsz, "batch": batch, "hardware": hardware_string(device),
         "weights": str(contracts.weights_path(cfg.train.out_dir, variant)), "conf": op[0], "iou": op[1],
@@ -224,7 +266,8 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
 
 
 def _add_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--variant", required=True, help="ablation variant to evaluate (ablation.variants.<name>)")
+    parser.add_argument("--run", "--variant", dest="variant", required=True,
+                        help="run to evaluate (ablation.runs.<name>; a seed-0 run is named like its variant)")
     parser.add_argument("--online", default=None, metavar="MODE",
                         help="score on the online front end's val masks of this long mode (online_masks stage)")
 

@@ -45,7 +45,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import contracts
-from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.env import versions
 from pipeline.io import atomic_write_json
 from pipeline.scoring import greedy_match
@@ -151,7 +151,7 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     from pipeline.yolo.exporter import export_onnx, set_torch_threads
     from pipeline.yolo.infer import load_detector
 
-    v = get_variant(cfg, name)
+    v = run_spec(cfg, name).variant
     e = cfg.export
     weights = contracts.require_weights(cfg.train.out_dir, name)
     imgsz = int(cfg.train.imgsz)
@@ -249,7 +249,7 @@ def run(cfg: DictConfig, variant: str | None = None) -> list[dict[str, Any]]:
     if not names:
         raise ConfigError("export.variants is empty")
     for n in names:
-        get_variant(cfg, n)  # unknown names fail before any work
+        run_spec(cfg, n)  # unknown runs fail before any work
     return [export_variant(cfg, n) for n in names]
 
 

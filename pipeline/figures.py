@@ -8,7 +8,9 @@ Writes ``reports/figures/``:
 - ``mask_visualisation.png`` (Fig. 3): one val frame with its short, long and refined masks (the masks stage);
 - ``qualitative.png`` (Fig. 4): rgb vs dual_mga on the val frames evaluate chose (evenly spread, no
   cherry-picking), from the detections evaluate wrote: yellow = only ours, green = only baseline, white = both;
-- ``training_curves.png``: training loss and val mAP per epoch of every configured variant (``results.csv``).
+- ``training_curves.png``: training loss and val mAP per epoch of every configured run (``results.csv``), with each
+  run's optimiser steps;
+- ``attention.png``: MGA's mean attention per level inside moving / static boxes and on the background.
 
 A figure whose inputs are missing is still written, with the reason in it.
 """
@@ -30,7 +32,7 @@ from pipeline.scoring import greedy_match
 log = logging.getLogger("pipeline.figures")
 
 FIGURES_DIR = Path("reports/figures")
-FIGURES = ("pr_curves", "mask_visualisation", "qualitative", "training_curves")
+FIGURES = ("pr_curves", "mask_visualisation", "qualitative", "training_curves", "attention")
 PR_STYLE = {  # Fig. 5 of the paper: baseline yellow dashed, w/o mixed pad grey dash-dot, ours solid red
     "rgb": ("YOLOv8n baseline (rgb)", "#e6b800", "--"),
     "dual_mga_uniform_pad": ("Ours w/o mixed pad (dual_mga_uniform_pad)", "#7f7f7f", "-."),
@@ -217,32 +219,59 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
 
 
 def figure_training(cfg: Any, path: Path, subtitle: str) -> Path:
-    """Training curves of every configured variant: train loss (box + cls + dfl), val mAP50, val mAP50-95."""
+    """Training curves of every configured run: train loss (box + cls + dfl), val mAP50, val mAP50-95; the legend
+    gives each run's optimiser steps (with gradient accumulation a batch is not a step)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    panels = (("train loss (box + cls + dfl)", None), ("val mAP50", "metrics/mAP50(B)"),
-              ("val mAP50-95", "metrics/mAP50-95(B)"))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    panels = ("train loss (box + cls + dfl)", "val mAP50", "val mAP50-95")
     missing = []
-    for name in cfg.ablation.variants:
+    colours = {v: f"C{i % 10}" for i, v in enumerate(cfg.ablation.variants)}
+    for name, r in cfg.ablation.runs.items():
         cols = read_results_csv(contracts.run_dir(cfg.train.out_dir, name) / "results.csv")
         if "epoch" not in cols:
             missing.append(name)
             continue
         ep = cols["epoch"]
         loss = sum(cols[k] for k in ("train/box_loss", "train/cls_loss", "train/dfl_loss") if k in cols)
-        series = [loss, cols.get("metrics/mAP50(B)"), cols.get("metrics/mAP50-95(B)")]
-        for ax, y in zip(axes, series):
+        steps = cols.get("optimizer_steps")
+        label = f"{name} ({int(steps[-1])} steps)" if steps is not None and len(steps) else name
+        style = "-" if int(r.seed) == 0 else ":"  # seed-0 runs solid, the other seeds dotted
+        for ax, y in zip(axes, [loss, cols.get("metrics/mAP50(B)"), cols.get("metrics/mAP50-95(B)")]):
             if y is not None and not np.isscalar(y):
-                ax.plot(ep, y, marker="o" if len(ep) < 20 else None, ms=3, label=name)
-    for ax, (t, _) in zip(axes, panels):
+                ax.plot(ep, y, style, color=colours.get(str(r.variant)), marker="o" if len(ep) < 20 else None, ms=2,
+                        label=label)
+    for ax, t in zip(axes, panels):
         ax.set(title=t, xlabel="epoch")
         ax.grid(alpha=0.3)
-        if ax.get_lines():
-            ax.legend(fontsize=7)
-    note = f"\nno results.csv for: {', '.join(missing)} (run `dvc repro train@<variant>`)" if missing else ""
-    fig.suptitle(f"Training curves - {subtitle}{note}", fontsize=10)
+    if axes[1].get_lines():
+        axes[1].legend(fontsize=6, ncol=2)
+    note = f"\nno results.csv for: {', '.join(missing)} (run `dvc repro train@<run>`)" if missing else ""
+    fig.suptitle(f"Training curves (batch {cfg.train.batch}, nbs {cfg.train.nbs}) - {subtitle}{note}", fontsize=10)
     return _save(fig, path)
 
+
+def figure_attention(cfg: Any, entries: Mapping[str, Entry], path: Path, subtitle: str) -> Path:
+    """MGA's mean attention per level inside moving boxes, static boxes and on the background (seed-0 runs)."""
+    title = "Inside MGA: mean attention A"
+    docs = {n: e.metrics["mga_attention"] for n, e in entries.items()
+            if e.ok and isinstance(e.metrics.get("mga_attention"), Mapping)}
+    if not docs:
+        return placeholder(path, title, "missing: no MGA variant evaluated (run `dvc repro evaluate`)")
+    plt = _plt()
+    keys = (("moving", "moving boxes", "#d62728"), ("static", "static boxes", "#1f77b4"),
+            ("background", "background", "#7f7f7f"))
+    fig, axes = plt.subplots(1, len(docs), figsize=(4.2 * len(docs), 3.6), squeeze=False)
+    for ax, (name, doc) in zip(axes[0], docs.items()):
+        levels = list(doc)
+        x = np.arange(len(levels))
+        for i, (k, lab, col) in enumerate(keys):
+            vals = [doc[lv].get(k) if doc[lv].get(k) is not None else np.nan for lv in levels]
+            ax.bar(x + (i - 1) * 0.27, vals, 0.27, label=lab, color=col)
+        ax.set(xticks=x, xticklabels=levels, ylim=(0, 1), title=name, ylabel="mean A")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"{title} (F_out = F (1 + A)) - {subtitle}", fontsize=10)
+    return _save(fig, path)
 
 
 # ------------------------------------------------------------------------------------------------ stage
@@ -254,7 +283,8 @@ def run(cfg: Any, out_dir: str | Path = FIGURES_DIR) -> dict[str, Path]:
     makers = {"pr_curves": lambda p: figure_pr(cfg, entries, p, sub),
               "mask_visualisation": lambda p: figure_masks(cfg, p, sub),
               "qualitative": lambda p: figure_qualitative(cfg, p, sub),
-              "training_curves": lambda p: figure_training(cfg, p, sub)}
+              "training_curves": lambda p: figure_training(cfg, p, sub),
+              "attention": lambda p: figure_attention(cfg, entries, p, sub)}
     written = {name: make(out_dir / f"{name}.png") for name, make in makers.items()}
     log.info("wrote %d figures under %s", len(written), out_dir)
     return written

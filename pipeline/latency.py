@@ -54,7 +54,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import contracts
-from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.contracts import FrameRow
 from pipeline.env import hardware, hardware_label, versions
 from pipeline.frontends import make_frontend, stream_id
@@ -126,7 +126,7 @@ def load_detectors(cfg: DictConfig, names: Sequence[str]) -> dict[tuple[str, str
                     log.warning("%s: TensorRT engine not usable here: %s", name, exc)
                     continue
                 raise
-            v = get_variant(cfg, name)
+            v = run_spec(cfg, name).variant
             if det.channels != int(v.channels):
                 raise DataError(f"{path}: {det.channels} input channels, variant {name!r} has {v.channels}")
             dets[(name, backend)] = det
@@ -149,7 +149,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     cv2.setNumThreads(n_threads)
     dets = load_detectors(cfg, names)
     keys = list(dets)
-    mask_kind = {n: str(get_variant(cfg, n).mask) for n in names}
+    mask_kind = {n: str(run_spec(cfg, n).variant.mask) for n in names}
     frames = contracts.read_manifest(cfg.data.interim_dir, "val")
     if not frames:
         raise DataError(f"{contracts.manifest_path(cfg.data.interim_dir, 'val')}: no frames")

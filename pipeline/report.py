@@ -22,7 +22,7 @@ import logging
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from pipeline import paper
+from pipeline import contracts, paper
 from pipeline.config import run_stage
 from pipeline.io import atomic_write_text
 from pipeline.results import Entry, load_entries, load_latency, num, run_context
@@ -47,6 +47,27 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
+
+
+def _stat(e: Entry, key: str) -> str:
+    """``mean ± std (n=k)`` over the variant's seeds (summarize) when it has several, else the one run's value."""
+    st = (e.summary or {}).get(key)
+    if st and len(st["values"]) > 1 and st["std"] is not None:
+        return f"{100 * st['mean']:.1f} ± {100 * st['std']:.1f} (n={len(st['values'])})"
+    return _pct(e.metrics, key)
+
+
+def _delta(e: Entry, key: str, base: Entry | None) -> str:
+    """The paired difference to rgb over seeds with its 95 % interval (summarize), and whether it is shown."""
+    d = (e.summary or {}).get(f"delta_{key}_vs_rgb")
+    if d and d.get("ci95"):
+        lo, hi = d["ci95"]
+        verdict = "**shown**" if d["shown"] else "not shown"
+        return f"{100 * d['mean']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}] {verdict}"
+    if d:
+        return f"{100 * d['mean']:+.1f} (1 seed: no interval)"
+    v, b = num((e.metrics or {}).get(key)), num((base.metrics or {}).get(key)) if base is not None and base.ok else None
+    return "–" if v is None or b is None else f"{100 * (v - b):+.1f} (seed 0 only)"
 
 
 def _missing_row(label: str, why: str, ncols: int) -> list[str]:
@@ -80,8 +101,8 @@ def table1(entries: Mapping[str, Entry], latency: Sequence[Mapping[str, Any]]) -
         fps, fps_note = _detector_fps(name, latency)
         inf = num((m.get("speed_ms") or {}).get("inference"))
         rows.append([p.label, f"`{name}`", _fmt(None if params is None else params / 1e6, 2), f"{p.params_m:g}",
-                     _fmt(num(m.get("gflops"))), f"{p.gflops:g}", _pct(m, "map50"), f"{p.map50:.1f}",
-                     _pct(m, "map50_95"), f"{p.map50_95:.1f}", fps_note if fps is None else f"{fps:.1f} ({fps_note})",
+                     _fmt(num(m.get("gflops"))), f"{p.gflops:g}", _stat(e, "map50"), f"{p.map50:.1f}",
+                     _stat(e, "map50_95"), f"{p.map50_95:.1f}", fps_note if fps is None else f"{fps:.1f} ({fps_note})",
                      f"{p.fps:.1f}", _fmt(inf)])
     return _table(header, rows)
 
@@ -110,11 +131,11 @@ def _detector_fps(name: str, latency: Sequence[Mapping[str, Any]]) -> tuple[floa
 
 
 def table2(entries: Mapping[str, Entry]) -> str:
-    """Table II: the component ablation."""
+    """Table II: the component ablation; mean ± std over seeds and the paired difference to rgb with its interval."""
     header = ["Row", "variant", "Short (Δt=1)", "Long (Δt=5)", "Fusion", "mAP50 % (ours)", "mAP50 % (paper)",
-              "mAP50-95 % (ours)", "mAP50-95 % (paper)", "Δ mAP50 vs baseline (ours)", "Δ mAP50 vs baseline (paper)"]
+              "mAP50-95 % (ours)", "mAP50-95 % (paper)", "Δ mAP50 vs baseline [95 % CI] (ours)",
+              "Δ mAP50 vs baseline (paper)"]
     base = entries.get("rgb")
-    base50 = num(base.metrics.get("map50")) if base is not None and base.ok else None
     rows = []
     for name, p in paper.TABLE2.items():
         e = entries[name]
@@ -125,10 +146,63 @@ def table2(entries: Mapping[str, Entry]) -> str:
             rows.append([p.label, f"`{name}`", *flags, f"*{e.why}*", f"{p.map50:.1f}", "", f"{p.map50_95:.1f}", "",
                          dp])
             continue
-        v50 = num(e.metrics.get("map50"))
-        d_ours = "–" if base50 is None or v50 is None else f"{100 * (v50 - base50):+.1f}"
-        rows.append([p.label, f"`{name}`", *flags, _pct(e.metrics, "map50"), f"{p.map50:.1f}",
-                     _pct(e.metrics, "map50_95"), f"{p.map50_95:.1f}", d_ours, dp])
+        rows.append([p.label, f"`{name}`", *flags, _stat(e, "map50"), f"{p.map50:.1f}", _stat(e, "map50_95"),
+                     f"{p.map50_95:.1f}", "(baseline)" if name == "rgb" else _delta(e, "map50", base), dp])
+    return _table(header, rows)
+
+
+def table_motion_state(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """AP50 and recall with the ground truth split by motion state (beyond the paper: its mechanism, measured)."""
+    header = ["variant", "mAP50 moving %", "Δ moving vs rgb [95 % CI]", "mAP50 static %", "Δ static vs rgb [95 % CI]",
+              "recall moving % (seed 0)", "recall static % (seed 0)"]
+    base = entries.get("rgb")
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if e is None:
+            continue
+        if not e.ok:
+            rows.append(_missing_row(f"`{name}`", e.why, len(header)))
+            continue
+        base_cell = name == "rgb"
+        rows.append([f"`{name}`", _stat(e, "map50_moving"), "(baseline)" if base_cell else _delta(e, "map50_moving", base),
+                     _stat(e, "map50_static"), "(baseline)" if base_cell else _delta(e, "map50_static", base),
+                     _pct(e.metrics, "recall_moving"), _pct(e.metrics, "recall_static")])
+    return _table(header, rows)
+
+
+def table_attention(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """Mean MGA attention A per level inside moving boxes, static boxes, on the background, and where the resized
+    mask is set / not set (seed-0 run of each MGA variant)."""
+    header = ["variant", "level", "A moving boxes", "A static boxes", "A background", "A mask > 0.5", "A mask = 0"]
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if e is None or not e.ok or not isinstance(e.metrics.get("mga_attention"), Mapping):
+            continue
+        for level, d in e.metrics["mga_attention"].items():
+            rows.append([f"`{name}`", level, *(_fmt(num(d.get(k)), 3) for k in
+                                               ("moving", "static", "background", "mask_on", "mask_off"))])
+    return _table(header, rows) if rows else "*no MGA variant evaluated*"
+
+
+def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """Seeds, epochs and optimiser steps of every run (results.csv's ``optimizer_steps``)."""
+    from pipeline.results import read_results_csv
+
+    header = ["variant", "runs (training seeds)", "epochs run", "optimiser steps (seed-0 run)", "batch", "nbs"]
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if e is None or not e.runs:
+            continue
+        cols = read_results_csv(contracts.run_dir(cfg.train.out_dir, e.runs[0]) / "results.csv")
+        steps = cols.get("optimizer_steps")
+        seeds = (e.summary or {}).get("seeds")
+        rows.append([f"`{name}`", ", ".join(e.runs) + (f" ({', '.join(map(str, seeds))})" if seeds else ""),
+                     str(len(cols.get("epoch", []))) if cols else "–",
+                     str(int(steps[-1])) if steps is not None and len(steps) else "–", str(cfg.train.batch),
+                     str(cfg.train.nbs)])
     return _table(header, rows)
 
 
@@ -145,7 +219,7 @@ def table3(entries: Mapping[str, Entry]) -> str:
             continue
         m = e.metrics
         rows.append([p.label, f"`{name}`", _pct(m, "precision"), f"{p.precision:.1f}", _pct(m, "recall"),
-                     f"{p.recall:.1f}", _pct(m, "map50"), f"{p.map50:.1f}", _pct(m, "map50_95"), f"{p.map50_95:.1f}"])
+                     f"{p.recall:.1f}", _stat(e, "map50"), f"{p.map50:.1f}", _stat(e, "map50_95"), f"{p.map50_95:.1f}"])
     return _table(header, rows)
 
 
@@ -214,6 +288,23 @@ def table_latency(latency: Sequence[Mapping[str, Any]]) -> str:
     return _table(header, rows)
 
 
+def state_line(cfg: Any) -> str:
+    """How the motion state of the val boxes was decided (from the motion_state file)."""
+    try:
+        doc = contracts.read_motion_state(cfg.evaluate.motion_state_dir, "val")
+    except Exception as exc:  # noqa: BLE001  the table still renders, saying why
+        return f"(motion state unavailable: {exc})"
+    c = doc["counts"]
+    how = ("the generator's truth (which targets move)" if doc["method"] == "truth" else
+           f"each track's own displacement over {doc['interval']} frames after removing the camera motion with the "
+           f"masks stage's homographies, moving above {doc['threshold_px_per_frame']} px/frame")
+    agree = doc.get("estimate_agreement")
+    extra = (f" On this data the homography estimate agrees with the truth on {100 * agree:.1f} % of the boxes."
+             if agree is not None else "")
+    return (f"Val boxes: {c['moving']} moving, {c['static']} static, {c['unknown']} unknown (ignored in both); the "
+            f"state comes from {how}.{extra}")
+
+
 def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapping[str, Any]]) -> str:
     """The whole ``tables.md``."""
     ctx = run_context(cfg, entries)
@@ -224,6 +315,13 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "Generated by `python -m pipeline.report` (`dvc repro report`); do not edit. Percentages; paper numbers "
         "from Section IV of the paper. Rows without numbers say why.",
         "",
+        "Where a variant was trained with several seeds (`ablation.runs`), its mAP is the mean ± the sample standard "
+        "deviation over the seeds (n = seeds), and its difference to the baseline is the mean of the differences "
+        "paired by seed with Student's t 95 % interval (`reports/metrics/summary.json`). A difference is **shown** "
+        "only when its interval excludes 0. Other columns are those of the seed-0 run.",
+        "",
+        "## Training schedule of this run",
+        "", table_schedule(cfg, entries, configured), "",
         "## Table I: comparison with representative detectors",
         "", header_line(ctx), "",
         "GFLOPs are counted at 640 x 640 with the real input channels and the MGA path "
@@ -236,6 +334,18 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "", header_line(ctx), "",
         "P and R at the confidence that maximises the class-mean F1 (ultralytics' `box.mp`/`box.mr`).",
         "", table3(entries), "",
+        "## Moving against static targets (beyond the paper)",
+        "", header_line(ctx), "",
+        "The paper's mechanism is that motion helps the small and dynamic targets: here the same predictions are scored "
+        "against the moving and the static ground truth separately (COCO AP50; a detection that matches a box of the "
+        f"other state is neither a true nor a false positive). {state_line(cfg)}",
+        "", table_motion_state(entries, configured), "",
+        "## Inside MGA (beyond the paper)",
+        "", header_line(ctx), "",
+        "Mean attention A of each MGA layer on the val images: inside moving and static ground-truth boxes, on the "
+        "background, and where the mask MGA reads (resized bilinearly to the level) is > 0.5 or 0. The paper describes "
+        "A ~ 0 in static regions and A > 0 on motion; PyTorch's default initialisation starts at A ~ 0.5 everywhere.",
+        "", table_attention(entries, configured), "",
         "## Asymmetric training/inference paradigm (beyond the paper)",
         "", header_line(ctx), "",
         "The model is trained with offline SIFT masks; on the drone it sees masks from the ORB homography cascade. "
@@ -275,7 +385,8 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
               "- `figures/mask_visualisation.png`: one val frame, short / long / refined masks (Fig. 3)",
               "- `figures/qualitative.png`: rgb vs dual_mga on three val frames (Fig. 4; yellow = only ours, "
               "green = only baseline, white = both)",
-              "- `figures/training_curves.png`: training loss and val mAP per epoch", ""]
+              "- `figures/training_curves.png`: training loss and val mAP per epoch of every run, with its optimiser steps",
+              "- `figures/attention.png`: MGA's mean attention inside moving / static boxes and on the background", ""]
     return "\n".join(parts)
 
 

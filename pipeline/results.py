@@ -23,54 +23,75 @@ log = logging.getLogger("pipeline.results")
 
 @dataclass
 class Entry:
-    """One configured (or paper-only) variant: its metrics merged with its info, or why there are none."""
+    """One configured (or paper-only) variant: the metrics of its first run (seed 0 where there is one) merged with
+    its info, its summary over seeds, or why there are none."""
 
     name: str
     metrics: dict[str, Any] | None
     why: str = ""  # reason shown instead of numbers when metrics is None
+    summary: dict[str, Any] | None = None  # summarize's record of the variant (mean/std over seeds, paired deltas)
+    runs: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
         return self.metrics is not None
 
 
-def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:
-    """Metrics (and info) of ``names`` (configured or not), each with the reason when it cannot be shown."""
-    configured = set(cfg.ablation.variants)
+def load_summary(cfg: Any) -> dict[str, Any]:
+    """summarize's ``summary.json`` (empty when the stage has not run)."""
+    f = contracts.summary_path(cfg.evaluate.metrics_dir)
+    if not f.is_file():
+        return {}
+    try:
+        return json.loads(f.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        log.warning("%s: unreadable (%s); the tables show the seed-0 runs only", f, exc)
+        return {}
+
+
+def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
+    """(metrics merged with info and online scores, "") of one run, or (None, why)."""
     mdir = cfg.evaluate.metrics_dir
+    docs = []
+    for f in (contracts.metrics_path(mdir, run), contracts.info_path(mdir, run)):
+        if not f.is_file():
+            return None, f"missing: run `dvc repro evaluate@{run}`"
+        try:
+            docs.append(json.loads(f.read_text()))
+        except (OSError, json.JSONDecodeError) as exc:
+            return None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{run}`"
+    m = {**docs[1], **docs[0]}
+    for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
+        online = contracts.online_metrics_path(mdir, run, str(mode))
+        if online.is_file():
+            try:
+                m.update({f"{k}_online_{mode}": v for k, v in json.loads(online.read_text()).items()})
+            except (OSError, json.JSONDecodeError) as exc:
+                log.warning("%s: unreadable (%s); the online-mask row is left out", online, exc)
+    if str(m.get("profile")) != str(cfg.profile):
+        return None, (f"stale: {contracts.info_path(mdir, run)} is from profile `{m.get('profile')}`, not "
+                      f"`{cfg.profile}`; run `dvc repro evaluate@{run}`")
+    return m, ""
+
+
+def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:
+    """The entries of variants ``names`` (configured or not), each with the reason when it cannot be shown."""
+    from pipeline.config import runs_of
+
+    configured = set(cfg.ablation.variants)
+    summary = load_summary(cfg)
     out: dict[str, Entry] = {}
     for name in names:
         if name not in configured:
             out[name] = Entry(name, None, f"not run in this profile (`{cfg.profile}` has no variant `{name}`; "
                                           "the paper profile runs it)")
             continue
-        docs = []
-        for f in (contracts.metrics_path(mdir, name), contracts.info_path(mdir, name)):
-            if not f.is_file():
-                break
-            try:
-                docs.append(json.loads(f.read_text()))
-            except (OSError, json.JSONDecodeError) as exc:
-                out[name] = Entry(name, None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{name}`")
-                break
-        if name in out:
+        runs = sorted(runs_of(cfg, name), key=lambda r: r.seed)
+        if not runs:
+            out[name] = Entry(name, None, f"not run in this profile (no run of `{name}` in ablation.runs)")
             continue
-        if len(docs) < 2:
-            out[name] = Entry(name, None, f"missing: run `dvc repro evaluate@{name}`")
-            continue
-        m = {**docs[1], **docs[0]}
-        for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
-            online = contracts.online_metrics_path(mdir, name, str(mode))
-            if online.is_file():
-                try:
-                    m.update({f"{k}_online_{mode}": v for k, v in json.loads(online.read_text()).items()})
-                except (OSError, json.JSONDecodeError) as exc:
-                    log.warning("%s: unreadable (%s); the online-mask row is left out", online, exc)
-        if str(m.get("profile")) != str(cfg.profile):
-            out[name] = Entry(name, None, f"stale: {contracts.info_path(mdir, name)} is from profile "
-                                          f"`{m.get('profile')}`, not `{cfg.profile}`; run `dvc repro evaluate@{name}`")
-            continue
-        out[name] = Entry(name, m)
+        m, why = load_run(cfg, runs[0].name)
+        out[name] = Entry(name, m, why, summary.get(name), tuple(r.name for r in runs))
     return out
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import cv2
@@ -32,19 +32,22 @@ MIN_VISIBLE = 0.05  # below this visible fraction an object counts as fully hidd
 
 
 # Per class: sampling weight, size and speed as fractions of the log ranges synth.target_size / synth.speed,
-# and where it lives ("lane": any lane, "outer": outer lanes, "walk": sidewalks or fields). Weights roughly follow
-# VisDrone's class frequencies; clutter is sampled from this very table so appearance cannot separate it.
+# and where it lives ("lane": any lane, "outer": outer lanes, "walk": sidewalks or fields). The weights are VisDrone's
+# class shares (279,556 labelled boxes of 13 VisDrone2019-MOT test-dev sequences: pedestrian 36 %, car 30 %, people
+# 12 %, motor 9 %, truck 4 %, van 4 %, tricycle 2 %, awning-tricycle 1 %, bicycle 1 %, bus 0.5 %); the classes in play
+# are ``synth.classes``. Static targets and clutter are sampled from this very table, so appearance is no cue to
+# motion.
 _CLASSES: dict[int, tuple[float, tuple[float, float], tuple[float, float], str]] = {
-    1: (0.14, (0.00, 0.15), (0.00, 0.35), "walk"),
-    2: (0.07, (0.00, 0.15), (0.00, 0.30), "walk"),
-    3: (0.06, (0.15, 0.35), (0.20, 0.55), "outer"),
-    4: (0.32, (0.42, 0.60), (0.25, 1.00), "lane"),
-    5: (0.10, (0.50, 0.68), (0.25, 0.95), "lane"),
-    6: (0.07, (0.68, 0.90), (0.20, 0.80), "lane"),
-    7: (0.05, (0.25, 0.42), (0.20, 0.60), "outer"),
-    8: (0.04, (0.25, 0.42), (0.20, 0.60), "outer"),
-    9: (0.05, (0.82, 1.00), (0.20, 0.80), "lane"),
-    10: (0.10, (0.12, 0.30), (0.30, 0.90), "outer"),
+    1: (0.36, (0.00, 0.15), (0.00, 0.35), "walk"),
+    2: (0.12, (0.00, 0.15), (0.00, 0.30), "walk"),
+    3: (0.01, (0.15, 0.35), (0.20, 0.55), "outer"),
+    4: (0.30, (0.42, 0.60), (0.25, 1.00), "lane"),
+    5: (0.04, (0.50, 0.68), (0.25, 0.95), "lane"),
+    6: (0.04, (0.68, 0.90), (0.20, 0.80), "lane"),
+    7: (0.02, (0.25, 0.42), (0.20, 0.60), "outer"),
+    8: (0.01, (0.25, 0.42), (0.20, 0.60), "outer"),
+    9: (0.005, (0.82, 1.00), (0.20, 0.80), "lane"),
+    10: (0.09, (0.12, 0.30), (0.30, 0.90), "outer"),
 }
 _OTHER = (0.0, (0.10, 0.40), (0.00, 0.50), "walk")  # category 11: carts and animals
 
@@ -80,6 +83,9 @@ class SynthParams:
     flicker: float = 0.04
     jitter_px: float = 2.0
     classes: tuple[int, ...] = tuple(range(1, 11))  # VisDrone categories that targets and clutter are drawn from
+    static_targets: tuple[int, int] = (0, 0)  # labelled static targets per sequence (parked, standing)
+    motion_blur: float = 0.0  # exposure as a fraction of the frame interval: movers are smeared along their path
+    low_contrast: float = 0.0  # fraction of objects (targets, static targets, clutter alike) rendered faded
 
     @classmethod
     def from_mapping(cls, params: Mapping[str, Any]) -> "SynthParams":
@@ -109,6 +115,8 @@ class SynthParams:
             jpeg_quality=int(params.get("jpeg_quality", 90)), noise_sigma=float(params.get("noise_sigma", 2.0)),
             flicker=float(params.get("flicker", 0.04)), jitter_px=float(params.get("jitter_px", 2.0)),
             classes=tuple(int(c) for c in params.get("classes", range(1, 11))),
+            static_targets=pair("static_targets", int) if "static_targets" in params else (0, 0),
+            motion_blur=float(params.get("motion_blur", 0.0)), low_contrast=float(params.get("low_contrast", 0.0)),
         )
         if p.width < 32 or p.height < 32:
             raise ConfigError(f"synth.width/height: at least 32x32, got {p.width}x{p.height}")
@@ -124,6 +132,10 @@ class SynthParams:
             raise ConfigError(f"synth.jpeg_quality: 1..100, got {p.jpeg_quality}")
         if p.noise_sigma < 0 or p.jitter_px < 0 or not 0 <= p.flicker < 1:
             raise ConfigError("synth.noise_sigma/jitter_px must be >= 0 and synth.flicker in [0, 1)")
+        if not 0 <= p.motion_blur <= 1:
+            raise ConfigError(f"synth.motion_blur: an exposure fraction in [0, 1], got {p.motion_blur}")
+        if not 0 <= p.low_contrast <= 1:
+            raise ConfigError(f"synth.low_contrast: a fraction in [0, 1], got {p.low_contrast}")
         return p
 
 
@@ -140,7 +152,7 @@ class ObjectBox:
     frame: int
     object_id: int
     category: int
-    kind: str  # "target" (categories 1..10, labelled), "other" (category 11), "clutter" (static, unlabelled)
+    kind: str  # "target" (moving, labelled), "static" (labelled), "other" (category 11), "clutter" (unlabelled)
     box: tuple[float, float, float, float] | None
     full_box: tuple[float, float, float, float]
     visible: float
@@ -159,7 +171,8 @@ class SyntheticSequence:
     encoding was on. ``rows`` are the annotation rows (10 ints, sorted by frame and id). ``pair_homographies[t]``
     (t >= 2) maps pixels of frame t-1 onto frame t; ``ground_to_image[t - 1]`` is frame t's absolute homography.
     ``moving[t]`` lists every moving object (targets and category 11) in frame t, hidden or out of view included;
-    ``clutter[t]`` the static unlabelled look-alikes; ``ignored[t]`` the ignored-region boxes (ints).
+    ``statics[t]`` the labelled static targets; ``clutter[t]`` the static unlabelled look-alikes; ``ignored[t]`` the
+    ignored-region boxes (ints).
     """
 
     name: str
@@ -174,6 +187,7 @@ class SyntheticSequence:
     moving: dict[int, list[ObjectBox]]
     clutter: dict[int, list[ObjectBox]]
     ignored: dict[int, list[tuple[int, int, int, int]]]
+    statics: dict[int, list[ObjectBox]] = field(default_factory=dict)
 
     @property
     def frame_numbers(self) -> range:
@@ -188,6 +202,31 @@ class SyntheticSequence:
         """The annotation file: one ``frame,target_id,left,top,width,height,score,category,truncation,occlusion``
         line per row."""
         return "".join(",".join(str(v) for v in r) + "\n" for r in self.rows)
+
+    def truth_json(self) -> dict[str, Any]:
+        """Per labelled target id: category, kind (``target`` moves, ``static`` does not), ``moving`` and its own
+        speed in px/frame at frame resolution: the displacement of its centre between frames t-1 and t after the
+        camera motion is removed (centre at t-1 mapped by the pair homography), per frame t >= 2."""
+        out: dict[str, Any] = {}
+        for group in (self.moving, self.statics):
+            by_id: dict[int, dict[int, ObjectBox]] = {}
+            for t, boxes in group.items():
+                for b in boxes:
+                    if b.kind in ("target", "static"):
+                        by_id.setdefault(b.object_id, {})[t] = b
+            for oid, frames in sorted(by_id.items()):
+                speeds = {}
+                for t in sorted(frames):
+                    if t - 1 in frames and t in self.pair_homographies:
+                        prev = _project(self.pair_homographies[t], np.array(frames[t - 1].image_xy))[0]
+                        speeds[str(t)] = round(float(np.linalg.norm(np.array(frames[t].image_xy) - prev)), 4)
+                first = next(iter(frames.values()))
+                vals = list(speeds.values())
+                out[str(oid)] = {"category": first.category, "kind": first.kind, "moving": first.kind == "target",
+                                 "median_speed_px_per_frame": round(float(np.median(vals)), 4) if vals else 0.0,
+                                 "speed_px_per_frame": speeds}
+        return {"sequence": self.name, "convention": "speed = |centre(t) - H(t, t-1) centre(t-1)| in frame pixels",
+                "targets": out}
 
     def homography_json(self) -> dict[str, Any]:
         """The homography file's content (floats round-trip exactly through JSON)."""
@@ -402,6 +441,37 @@ def _draw_sprite(img: np.ndarray, sp: _Sprite, heading: float, pos: np.ndarray, 
     return roi
 
 
+def _draw_object(img: np.ndarray, obj: "_Obj", t: int, exposure: float = 0.0) -> tuple[int, int, int, int] | None:
+    """Draw ``obj`` as it is in frame ``t``: smeared along its path over ``exposure`` (a fraction of the frame
+    interval; the camera integrates the object's motion while the shutter is open) and faded towards the ground
+    when ``obj.alpha`` < 1 (a low-contrast object). Returns the touched ROI."""
+    direction = np.array([math.cos(obj.heading), math.sin(obj.heading)])
+    smear = float(exposure) * float(obj.speed[t])
+    n = min(16, max(1, int(math.ceil(smear / 0.25)) + 1)) if smear > 0 else 1
+    if n == 1 and obj.alpha >= 1.0:
+        return _draw_sprite(img, obj.sprite, obj.heading, obj.pos[t], obj.shadow)
+    offsets = np.linspace(-0.5, 0.5, n) * smear if n > 1 else np.zeros(1)
+    R = _rot2(obj.heading)
+    pts = np.vstack([obj.sprite.outline @ R.T + obj.pos[t] + direction * o + sh for o in (offsets[0], offsets[-1])
+                     for sh in (0.0, obj.shadow)])
+    roi = _roi(pts, img.shape)
+    if roi is None:
+        return None
+    y0, y1, x0, x1 = roi
+    off = np.array([x0, y0], np.float64)
+    orig = img[y0:y1, x0:x1].copy()
+    acc = np.zeros(orig.shape, np.float32)
+    for o in offsets:
+        tmp = orig.copy()
+        _draw_sprite(tmp, obj.sprite, obj.heading, obj.pos[t] + direction * o - off, obj.shadow)
+        acc += tmp
+    out = acc / n
+    if obj.alpha < 1.0:
+        out = orig.astype(np.float32) * (1.0 - obj.alpha) + out * obj.alpha
+    img[y0:y1, x0:x1] = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    return roi
+
+
 # ------------------------------------------------------------------------------------------------------ camera
 def _camera(rng: np.random.Generator, p: SynthParams, margin: float) -> tuple[list[np.ndarray], int, int]:
     """Per-frame ground->image homographies and the ground canvas size that covers every view (plus margin)."""
@@ -469,6 +539,7 @@ class _Obj:
     pos: np.ndarray  # (T, 2) ground centre per frame
     speed: np.ndarray  # (T,) ground speed per frame
     shadow: np.ndarray
+    alpha: float = 1.0  # < 1: a faded (low-contrast) object, blended with the ground
 
     def outline(self, t: int) -> np.ndarray:
         return self.sprite.outline @ _rot2(self.heading).T + self.pos[t]
@@ -550,7 +621,7 @@ class _SceneBuilder:
         sprite = _sprite(rng, cat, L)
         heading = math.atan2(direction[1], direction[0])
         shadow = self.sun * (0.12 * L + 1.0)
-        if kind == "clutter":
+        if kind in ("clutter", "static"):
             return _Obj(oid, cat, kind, L, sprite, heading, np.repeat(g[None], T, 0), np.zeros(T), shadow)
         vmin, vmax = self.p.speed
         v0 = _log_frac(vmin, vmax, rng.uniform(*vf))
@@ -812,6 +883,18 @@ def synthesize_sequence(
         oid += 1
     lot_id = oid
     oid += 1
+    # labelled static targets (parked vehicles, standing people): the targets' own appearance distribution, kept off
+    # the movers' paths; drawn only when configured, so that other scenarios keep their random streams
+    statics: list[_Obj] = []
+    if p.static_targets[1] > 0:
+        for _ in range(int(rng_obj.integers(p.static_targets[0], p.static_targets[1] + 1))):
+            cat, L, vf, where = sb.sample_class()
+            for _try in range(40):
+                obj = sb.make_obj(oid, "static", cat, L, vf, where)
+                if sb.clear_of(obj, movers + statics, 0.55) and not _in_poly(obj.pos[0], sb.lot):
+                    statics.append(obj)
+                    break
+            oid += 1
     clutter: list[_Obj] = []
     for _ in range(int(rng_obj.integers(p.clutter[0], p.clutter[1] + 1))):
         cat, L, vf, where = sb.sample_class()  # the targets' own distribution: appearance is no cue
@@ -847,10 +930,15 @@ def synthesize_sequence(
     for _ in range(int(gw * gh / (6 * sb.smax) ** 2 * 0.3)):
         canopies.append((rng_scene.uniform([0, 0], [gw, gh]), rng_scene.uniform(0.3, 0.8) * sb.smax))
 
+    if p.low_contrast > 0:  # faded objects: the same share among movers, static targets and look-alikes
+        for obj in movers + statics + clutter:
+            if obj.kind != "other" and rng_obj.random() < p.low_contrast:
+                obj.alpha = float(rng_obj.uniform(0.35, 0.6))
+
     sb.rng = rng_scene
     ground = sb.paint_ground()
-    for obj in clutter:
-        _draw_sprite(ground, obj.sprite, obj.heading, obj.pos[0], obj.shadow)
+    for obj in statics + clutter:
+        _draw_object(ground, obj, 0)
     canopy = sb.paint_canopies(ground, canopies)
 
     frames: list[np.ndarray] = []
@@ -860,7 +948,7 @@ def synthesize_sequence(
     for t in range(T):
         touched = []
         for obj in movers:
-            roi = _draw_sprite(work, obj.sprite, obj.heading, obj.pos[t], obj.shadow)
+            roi = _draw_object(work, obj, t, p.motion_blur)
             if roi is None:
                 continue
             y0, y1, x0, x1 = roi
@@ -888,10 +976,11 @@ def synthesize_sequence(
     rows: list[tuple[int, ...]] = []
     moving_boxes: dict[int, list[ObjectBox]] = {}
     clutter_boxes: dict[int, list[ObjectBox]] = {}
+    static_boxes: dict[int, list[ObjectBox]] = {}
     ignored: dict[int, list[tuple[int, int, int, int]]] = {}
     for t in range(T):
         fn = t + 1
-        for group, out in ((movers, moving_boxes), (clutter, clutter_boxes)):
+        for group, out in ((movers, moving_boxes), (statics, static_boxes), (clutter, clutter_boxes)):
             lst = out.setdefault(fn, [])
             for obj in group:
                 ob, row = _object_box(obj, t, Habs[t], canopy, W, H)
@@ -910,7 +999,7 @@ def synthesize_sequence(
         Hp = Habs[t] @ np.linalg.inv(Habs[t - 1])
         pairs[t + 1] = Hp / Hp[2, 2]
     return SyntheticSequence(name, int(seq_seed), W, H, frames, jpegs, rows, pairs, Habs, moving_boxes,
-                             clutter_boxes, ignored)
+                             clutter_boxes, ignored, static_boxes)
 
 
 def _in_poly(pt: np.ndarray, poly: np.ndarray | None) -> bool:

@@ -42,6 +42,9 @@ class SynthConf:
     noise_sigma: float = MISSING
     flicker: float = MISSING
     jitter_px: float = MISSING
+    static_targets: List[int] = MISSING
+    motion_blur: float = MISSING
+    low_contrast: float = MISSING
 
 
 @dataclass
@@ -91,6 +94,8 @@ class ModelConf:
 class TrainConf:
     epochs: int = MISSING
     batch: int = MISSING
+    nbs: int = MISSING
+    cpu_threads: int = MISSING
     imgsz: int = MISSING
     optimizer: str = MISSING
     warmup_epochs: float = MISSING
@@ -115,11 +120,20 @@ class VariantConf:
     channels: int = MISSING
     fusion: str = MISSING
     pad: str = MISSING
+    init: str = "default"  # optional in conf (see OPTIONAL)
+    train: Dict[str, Any] = field(default_factory=dict)  # optional: ultralytics train args for this variant only
+
+
+@dataclass
+class RunConf:
+    variant: str = MISSING
+    seed: int = MISSING
 
 
 @dataclass
 class AblationConf:
     variants: Dict[str, VariantConf] = MISSING
+    runs: Dict[str, RunConf] = MISSING
 
 
 @dataclass
@@ -130,6 +144,9 @@ class EvaluateConf:
     metrics_dir: str = MISSING
     crosscheck_tol: float = MISSING
     ignore_overlap: float = MISSING
+    motion_state_dir: str = MISSING
+    motion_threshold_px_per_frame: float = MISSING
+    split_recall_conf: float = MISSING
     online_variants: List[str] = MISSING
     online_modes: List[str] = MISSING
     qualitative_frames: int = MISSING
@@ -184,9 +201,13 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "ablation.variants.*.channels": (3, 4),
     "ablation.variants.*.fusion": ("none", "mga", "concat"),
     "ablation.variants.*.pad": ("channel_aware", "uniform"),
+    "ablation.variants.*.init": ("default", "identity"),
     "evaluate.online_modes.*": ("cascade", "direct", "refine"),
 }
 """Keys with a fixed set of values (``*`` = every item of a dict or list)."""
+
+OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.train")
+"""Keys that conf/ may leave out (the schema's default applies)."""
 
 GROUPS: tuple[str, ...] = ("data", "synth", "masks", "model", "train", "ablation", "evaluate", "export",
                            "experiment")

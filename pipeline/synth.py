@@ -54,6 +54,8 @@ def write_sequence(seq: SyntheticSequence, split_dir: str | Path, jpeg_quality: 
         (seq_dir / f"{t:07d}.jpg").write_bytes(data)
     (split_dir / "annotations").mkdir(exist_ok=True)
     (split_dir / "annotations" / f"{seq.name}.txt").write_text(seq.annotation_text())
+    (split_dir / "truth").mkdir(exist_ok=True)
+    (split_dir / "truth" / f"{seq.name}.json").write_text(json.dumps(seq.truth_json(), indent=1) + "\n")
     (split_dir / "homographies").mkdir(exist_ok=True)
     hj = seq.homography_json()
     # one pair per line: readable, and json's float repr round-trips float64 exactly
@@ -106,7 +108,7 @@ def run(cfg: DictConfig) -> Path:
             final = out_dir / f"VisDrone2019-VID-{split}"
             tmp = out_dir / f"{_TMP_PREFIX}VisDrone2019-VID-{split}-{os.getpid()}"
             try:
-                for sub in ("sequences", "annotations", "homographies"):
+                for sub in ("sequences", "annotations", "homographies", "truth"):
                     (tmp / sub).mkdir(parents=True, exist_ok=True)
                 for i in range(n):
                     seq = synthesize_sequence(p, sequence_seed(seed, split, i), name=sequence_name(split, i),

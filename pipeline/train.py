@@ -1,12 +1,18 @@
-"""Stage ``train@<variant>``: train one ablation variant from scratch with ultralytics.
+"""Stage ``train@<run>``: train one run (an ablation variant with one seed) from scratch with ultralytics.
 
-    python -m pipeline.train --variant dual_mga [key=value ...]
+    python -m pipeline.train --run dual_mga_s1 [key=value ...]      # --variant is the same option
 
-Reads ``seed``, ``train.*``, ``model.*`` and ``ablation.variants.<variant>``; reads the packed dataset of the variant's
-mask (``<data.packed_dir>/<mask>/dataset.yaml``). Writes the run directory ``<train.out_dir>/<variant>/``:
+Reads ``train.*``, ``model.*``, ``ablation.runs.<run>`` (variant and training seed) and its variant
+``ablation.variants.<variant>`` (whose optional ``train`` overrides replace train.* for that variant: a peer's own
+recipe); reads the packed dataset of the variant's mask (``<data.packed_dir>/<mask>/dataset.yaml``). Writes the run
+directory ``<train.out_dir>/<run>/``:
 ``weights/best.pt``, ``weights/last.pt``, ``results.csv``, ``args.yaml`` (ultralytics), ``data.yaml`` (the dataset
 yaml of this run: ``channels`` 3 or 4 and the variant's ``pad_fill``) and ``variant.yaml`` (the resolved variant,
 training, model and data settings; what decides whether an interrupted run may be resumed).
+
+Schedule: ``train.nbs`` is ultralytics' nominal batch: gradients are accumulated over ``round(nbs / batch)`` batches
+before each optimiser step. ``train.cpu_threads`` sets torch's intra-op threads for CPU training after ultralytics'
+device selection (which leaves one core free: ``cpu_count - 1``).
 
 Resume: when ``weights/last.pt`` is from an unfinished run whose ``variant.yaml`` equals the current one, training
 continues from it (ultralytics ``resume``); when the configuration changed, the run starts over (logged). A finished
@@ -25,16 +31,16 @@ from typing import Any, Callable, Mapping, Sequence
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import contracts
-from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
+from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.io import atomic_write_text
 
 log = logging.getLogger("pipeline.train")
 
-RECORD_VERSION = 1  # bump when the meaning of a run changes, so old unfinished runs are not resumed
+RECORD_VERSION = 2  # bump when the meaning of a run changes, so old unfinished runs are not resumed
 # train.* keys passed to ultralytics unchanged (the rest of train.* is ours: out_dir).
 TRAIN_KEYS = (
-    "epochs", "batch", "imgsz", "optimizer", "lr0", "warmup_epochs", "device", "workers", "close_mosaic", "mosaic",
-    "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience", "plots",
+    "epochs", "batch", "nbs", "imgsz", "optimizer", "lr0", "warmup_epochs", "device", "workers", "close_mosaic",
+    "mosaic", "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience", "plots",
 )
 
 
@@ -53,12 +59,13 @@ def dataset_fingerprint(root: Path) -> str:
 
 
 def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | None = None) -> dict[str, Any]:
-    """Everything that defines the run of variant ``name`` (compared on resume, written as variant.yaml).
+    """Everything that defines run ``name`` (compared on resume, written as variant.yaml).
 
     ``packed_label`` names the dataset in the record (default: ``packed``); pass the path as configured (e.g.
     ``data/packed/dual``) so that moving the checkout does not count as a configuration change.
     """
-    v = OmegaConf.to_container(get_variant(cfg, name), resolve=True)
+    spec = run_spec(cfg, name)
+    v = OmegaConf.to_container(spec.variant, resolve=True)
     assert isinstance(v, dict)
     try:
         pad_fill = contracts.pad_fill(int(v["channels"]), str(v["pad"]))
@@ -69,10 +76,11 @@ def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | Non
     return {
         "version": RECORD_VERSION,
         "name": name,
+        "variant_name": spec.variant_name,
         "variant": v,
         "pad_fill": pad_fill,
-        "seed": int(cfg.seed),
-        "train": train,
+        "seed": spec.seed,
+        "train": {**train, **(v.get("train") or {})},  # the variant's own recipe wins
         "model": model,
         "data": {"packed": packed_label or packed.as_posix(), "fingerprint": dataset_fingerprint(packed)},
     }
@@ -106,25 +114,25 @@ def _clear_run(run_dir: Path) -> None:
 
 def train(
     cfg: DictConfig,
-    variant: str,
+    run: str,
     packed_dir: str | Path | None = None,
     callbacks: Mapping[str, Sequence[Callable[[Any], None]]] | None = None,
 ) -> Path:
-    """Train (or resume, or keep) variant ``variant``; returns the run directory.
+    """Train (or resume, or keep) run ``run``; returns the run directory.
 
     Args:
         cfg: the params.
-        variant: a key of ``ablation.variants``.
+        run: a key of ``ablation.runs`` (a seed-0 run is named like its variant).
         packed_dir: parent of the packed datasets (default ``data.packed_dir``).
         callbacks: extra ultralytics callbacks, ``{event: [fn, ...]}`` (tests use them to interrupt a run).
     """
     from pipeline.yolo.model import model_yaml_for
     from pipeline.yolo.trainer import VARIANT_FILE, checkpoint_state, read_run_record, trainer_class
 
-    name = variant
-    mask = get_variant(cfg, name).get("mask")
+    name = run
+    mask = run_spec(cfg, name).variant.get("mask")
     if not mask:
-        raise ConfigError(f"ablation.variants.{name}: no `mask` (short | long | dual)")
+        raise ConfigError(f"ablation.variants.{run_spec(cfg, name).variant_name}: no `mask` (short | long | dual)")
     packed_label = contracts.packed_dir(cfg.data.packed_dir if packed_dir is None else packed_dir, str(mask)).as_posix()
     packed = Path(packed_label).resolve()
     if not (packed / "dataset.yaml").is_file():
@@ -137,7 +145,7 @@ def train(
     try:
         model_yaml = model_yaml_for(v)
     except ValueError as exc:
-        raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
+        raise ConfigError(f"ablation.variants.{record['variant_name']}: {exc}") from exc
 
     run_dir = contracts.run_dir(cfg.train.out_dir, name).resolve()
     last = run_dir / "weights" / "last.pt"
@@ -179,8 +187,11 @@ def train(
             val=True,
             device=device,
         )
+        # the variant's own recipe (e.g. RT-DETR's optimizer, or its deterministic/amp notes) wins over train.*
+        overrides.update({k: val for k, val in (v.get("train") or {}).items() if k not in ("cpu_threads", "out_dir")})
     cls = trainer_class(v)
-    trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]))
+    trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]),
+                  cpu_threads=int(t.get("cpu_threads", 0)))
     for event, fns in (callbacks or {}).items():
         for fn in fns:
             trainer.add_callback(event, fn)
@@ -195,13 +206,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m pipeline.train --variant NAME [key=value ...]``."""
 
     def extra(parser: Any) -> None:
-        parser.add_argument("--variant", required=True, help="ablation variant (a key of ablation.variants)")
+        parser.add_argument("--run", "--variant", dest="run", required=True,
+                            help="run to train (a key of ablation.runs; a seed-0 run is named like its variant)")
 
     return run_stage(
         "pipeline.train",
-        "Train one ablation variant from scratch into <train.out_dir>/<variant>/ (resumes an interrupted run). "
-        "Reads seed, train.*, model.*, ablation.variants.<variant> and <data.packed_dir>/<mask>/dataset.yaml.",
-        lambda cfg, variant: train(cfg, variant),
+        "Train one run (a variant with a seed) from scratch into <train.out_dir>/<run>/ (resumes an interrupted run). "
+        "Reads train.*, model.*, ablation.runs.<run>, its variant and <data.packed_dir>/<mask>/dataset.yaml.",
+        lambda cfg, run: train(cfg, run),
         argv,
         extra,
     )

@@ -63,10 +63,15 @@ def test_schema_matches_conf_key_for_key(profile):
     """pipeline/schema.py and conf/ agree: every composed key has a schema type and no schema key is missing."""
     from pipeline.config import validate_params
 
+    from pipeline.schema import OPTIONAL
+
     cfg = composed(f"experiment={profile}")
     typed = validate_params(cfg)
     assert OmegaConf.to_container(typed) == OmegaConf.to_container(validate_params(typed))
-    assert set(_keys(OmegaConf.to_container(typed))) == set(_keys(OmegaConf.to_container(cfg)))
+    optional = [re.compile(re.escape(p).replace(r"\*", r"[^.]+") + r"(\..*)?$") for p in OPTIONAL]
+    extra = {k for k in _keys(OmegaConf.to_container(typed)) if not any(o.match(k) for o in optional)}
+    assert extra - set(_keys(OmegaConf.to_container(cfg))) == set()
+    assert set(_keys(OmegaConf.to_container(cfg))) - set(_keys(OmegaConf.to_container(typed))) == set()
 
 
 def _keys(d: dict, prefix: str = "") -> list[str]:
@@ -112,6 +117,20 @@ def test_load_params_struct_mode(tmp_path):
         _ = cfg.masks.tau_x  # struct mode: reading a misspelt key is an error naming it
     with pytest.raises(ConfigError, match="no params file"):
         load_params(tmp_path / "absent.yaml")
+
+
+def test_runs_name_existing_variants():
+    from pipeline.config import run_spec, runs_of, validate_params
+
+    cfg = composed()
+    assert {r.seed for r in runs_of(cfg, "dual_mga")} == {0, 1, 2}
+    spec = run_spec(cfg, "dual_mga_s1")
+    assert spec.variant_name == "dual_mga" and spec.seed == 1 and spec.variant.fusion == "mga"
+    with pytest.raises(ConfigError, match="unknown run"):
+        run_spec(cfg, "dual_mga_s9")
+    cfg.ablation.runs.rgb_s1.variant = "nope"
+    with pytest.raises(ConfigError, match=r"ablation\.runs\.rgb_s1\.variant"):
+        validate_params(cfg)
 
 
 def test_unknown_variant_names_the_configured_ones():

@@ -62,17 +62,21 @@ def test_smoke_dag_end_to_end(tmp_path):
     import yaml  # PyYAML comes with DVC and ultralytics
 
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    variants = list(params["ablation"]["variants"])
+    runs = list(params["ablation"]["runs"])
     for split in ("train", "val"):
         assert (repo / "data/interim" / split / "manifest.csv").is_file()
         assert any((repo / "data/masks/dual" / split).rglob("*.png"))
-    for v in variants:
+    for v in runs:
         assert (repo / "models" / v / "weights" / "best.pt").is_file(), v
         metrics = json.loads((repo / "reports/metrics" / f"{v}.json").read_text())
         for key in ("map50", "map50_95", "precision", "recall", "params", "gflops"):
             assert key in metrics, (v, key)
         info = json.loads((repo / "reports/metrics/info" / f"{v}.json").read_text())
         assert info["profile"] == "smoke" and info["dataset"].startswith("synthetic")
+        assert "map50_moving" in metrics and "map50_static" in metrics
+    summary = json.loads((repo / "reports/metrics/summary.json").read_text())
+    assert set(summary) == set(params["ablation"]["variants"])
+    assert summary["dual_mga"]["seeds"] == [0, 1] and summary["dual_mga"]["delta_map50_vs_rgb"]["n"] == 2
     for v in params["evaluate"]["online_variants"]:
         for mode in params["evaluate"]["online_modes"]:
             assert "map50" in json.loads((repo / "reports/metrics/online" / v / f"{mode}.json").read_text())

@@ -24,21 +24,31 @@ def test_missing_weights_is_one_clear_error(tmp_path, monkeypatch, caplog):
     assert main(["--variant", "dual_mga"]) == 2
     assert "dvc repro train@dual_mga" in caplog.text
     assert main(["--variant", "nope"]) == 2
-    assert "unknown variant" in caplog.text
+    assert "unknown run" in caplog.text
 
 
 # ------------------------------------------------------------------------------------------ the stage
 def _check_metrics(cfg, m: dict, variant: str) -> dict:
     for key in METRIC_KEYS:
         assert key in m, key
-    for key, v in m.items():  # numbers only: a DVC metric
-        assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), (key, v)
+    def numbers(d, where=""):  # numbers only (nested dicts of numbers allowed): a DVC metric
+        for key, v in d.items():
+            if isinstance(v, dict):
+                numbers(v, f"{where}{key}.")
+            else:
+                assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), (where + key, v)
+
+    numbers(m)
     assert m["crosscheck_ok"] == 1 and m["crosscheck_diff"] <= 0.01
     assert 2.9e6 < m["params"] < 3.1e6  # YOLOv8n (+ MGA) at nc=10, as Table I
     assert 7.5 < m["gflops"] < 8.7 and m["gflops_imgsz"] < m["gflops"]  # 640 vs 64
-    assert m["val_images"] == 12 and m["val_instances"] == 12 and m["epochs_run"] == 1
+    assert m["val_images"] == 12 and m["val_instances"] == 24 and m["epochs_run"] == 1
+    assert m["boxes_moving"] == 12 and m["boxes_static"] == 12  # the motion state of every box, from the truth
+    for k in ("map50_moving", "map50_static", "recall_moving", "recall_static"):
+        assert 0 <= m[k] <= 1, k
     info = json.loads(contracts.info_path(cfg.evaluate.metrics_dir, variant).read_text())
     assert info["variant"] == variant and info["profile"] == "smoke" and info["imgsz"] == 64 and info["epochs"] == 1
+    assert info["motion_state"]["method"] == "truth" and info["seed"] == 0
     assert "synthetic" in info["dataset"] and info["hardware"]
     return info
 
@@ -60,6 +70,12 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     d = cfg.evaluate.metrics_dir
     assert json.loads(contracts.metrics_path(d, "dual_mga").read_text()) == json.loads(json.dumps(m))
     _check_metrics(cfg, m, "dual_mga")
+    att = m["mga_attention"]  # MGA's attention, measured per level
+    assert list(att) == ["P3", "P4", "P5"]
+    for level in att.values():
+        assert {"moving", "static", "background", "mask_off"} <= set(level) <= {"moving", "static", "background",
+                                                                              "mask_on", "mask_off"}
+        assert all(0 < v < 1 for v in level.values())
     for mode in cfg.evaluate.online_modes:
         on = run(cfg, "dual_mga", online=mode)
         assert json.loads(contracts.online_metrics_path(d, "dual_mga", mode).read_text()) == on
@@ -84,7 +100,7 @@ def test_evaluate_rgb_has_no_online_fields(tmp_path, smoke_cfg):
     train(cfg, "rgb")
     m = run(cfg, "rgb")
     info = _check_metrics(cfg, m, "rgb")
-    assert info["channels"] == 3 and not any(k.startswith("map50_online") for k in m)
+    assert info["channels"] == 3 and "mga_attention" not in m
 
 
 @pytest.mark.slow

@@ -52,7 +52,8 @@ def test_report_from_hand_made_metrics(tmp_path, smoke_cfg):
     written = run(cfg, out_dir=out)
     assert set(written) == {"tables"}
     md = (out / "tables.md").read_text()
-    for heading in ("Table I", "Table II", "Table III", "Asymmetric", "cross-check", "latency"):
+    for heading in ("Table I", "Table II", "Table III", "Asymmetric", "cross-check", "latency", "Moving against",
+                    "Inside MGA", "Training schedule"):
         assert heading in md, heading
     # every table carries this run's protocol and the paper's
     assert md.count("> **This run**: dataset synthetic (") >= 5
@@ -77,6 +78,29 @@ def test_report_from_hand_made_metrics(tmp_path, smoke_cfg):
     assert "missing: run `dvc repro evaluate@long_mga`" in md
     assert "stale:" in md and "profile `paper`" in md
     assert "latency stage has not run" in md
+
+
+def test_seeds_give_mean_std_and_paired_intervals(tmp_path, smoke_cfg):
+    cfg = smoke_cfg
+    write_metrics(cfg, {"rgb": fake_metrics("rgb", 0.30, map50_moving=0.2, map50_static=0.4, recall_moving=0.5,
+                                            recall_static=0.6),
+                        "dual_mga": fake_metrics("dual_mga", 0.50, map50_moving=0.45, map50_static=0.41,
+                                                 mga_attention={"P3": {"moving": 0.8, "static": 0.3,
+                                                                       "background": 0.25, "mask_on": 0.9,
+                                                                       "mask_off": 0.2}})})
+    summary = {"rgb": {"seeds": [0, 1], "map50": {"mean": 0.31, "std": 0.02, "values": [0.3, 0.32]}},
+               "dual_mga": {"seeds": [0, 1], "map50": {"mean": 0.48, "std": 0.03, "values": [0.5, 0.46]},
+                            "delta_map50_vs_rgb": {"mean": 0.17, "ci95": [0.05, 0.29], "values": [0.2, 0.14],
+                                                   "n": 2, "shown": 1},
+                            "delta_map50_moving_vs_rgb": {"mean": 0.2, "ci95": [-0.1, 0.5], "values": [0.25, 0.15],
+                                                          "n": 2, "shown": 0}}}
+    contracts.summary_path(cfg.evaluate.metrics_dir).write_text(json.dumps(summary))
+    md = (run(cfg, out_dir=tmp_path)["tables"]).read_text()
+    assert "48.0 ± 3.0 (n=2)" in md and "31.0 ± 2.0 (n=2)" in md
+    assert "+17.0 [+5.0, +29.0] **shown**" in md
+    assert "+20.0 [-10.0, +50.0] not shown" in md  # the moving split's interval holds 0
+    assert "| `dual_mga` | P3 | 0.800 | 0.300 | 0.250 | 0.900 | 0.200 |" in md
+    assert "A difference is **shown** only when its interval excludes 0" in md
 
 
 def test_report_with_nothing_evaluated_still_writes_everything(tmp_path, smoke_cfg):

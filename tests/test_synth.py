@@ -80,6 +80,10 @@ def test_stage_layout_and_annotation_format(tmp_path, smoke_cfg):
             for pr in hj["pairs"]:
                 assert np.array_equal(np.array(pr["H"], np.float64), mem.pair_homographies[pr["frame"]])
             assert rows == [list(r) for r in mem.rows]
+            truth = json.loads((root / "truth" / f"{seq}.json").read_text())
+            assert truth["sequence"] == seq and truth["targets"] == json.loads(json.dumps(mem.truth_json()))["targets"]
+            labelled = {r[1] for r in rows if 1 <= r[7] <= 10}
+            assert labelled <= {int(k) for k in truth["targets"]}  # every labelled target has its truth
     assert {0, 11} <= cats and len(cats & set(range(1, 11))) >= 2
     assert not list(out.glob(".tmp-*"))
 
@@ -194,7 +198,7 @@ def test_clutter_is_unlabelled_lookalike_and_rows_match_truth(smoke_cfg):
     for r in seq.rows:
         assert r[1] not in clutter_ids
     for t in seq.frame_numbers:
-        expect = sorted(o.object_id for o in seq.moving[t] if o.annotated)
+        expect = sorted(o.object_id for o in seq.moving[t] + seq.statics[t] if o.annotated)
         got = sorted(r[1] for r in seq.rows if r[0] == t and r[7] != 0)
         assert got == expect
         for o in seq.clutter[t]:
@@ -217,6 +221,68 @@ def _iou(a, b) -> float:
     ih = max(0.0, min(ay1, by1) - max(a[1], b[1]))
     inter = iw * ih
     return inter / (a[2] * a[3] + b[2] * b[3] - inter)
+
+
+def test_static_targets_are_labelled_and_the_truth_says_who_moves(smoke_cfg):
+    vmin = smoke_cfg.synth.speed[0]
+    seq = _seq(smoke_cfg, 5, frames=8, static_targets=[4, 6])
+    truth = seq.truth_json()["targets"]
+    statics = {o.object_id for o in seq.statics[1]}
+    movers = {o.object_id for o in seq.moving[1] if o.kind == "target"}
+    assert len(statics) >= 4 and statics.isdisjoint(movers)
+    rows = [r for r in seq.rows if 1 <= r[7] <= 10]
+    labelled = {r[1] for r in rows}
+    assert statics & labelled and movers & labelled
+    for oid in labelled:
+        t = truth[str(oid)]
+        assert t["moving"] == (oid in movers) and t["kind"] == ("target" if oid in movers else "static")
+        if t["moving"]:
+            assert t["median_speed_px_per_frame"] >= 0.5 * vmin
+        else:
+            assert t["median_speed_px_per_frame"] < 1e-6  # the camera's motion is removed: a parked car is still
+    for oid in labelled:  # an id is one object: one category in every frame
+        assert len({r[7] for r in rows if r[1] == oid}) == 1
+
+
+def test_default_demo_scenario_is_the_papers_regime():
+    """Every target labelled, static or moving, and at least 30 % of each among the labelled val targets."""
+    from conftest import composed
+
+    cfg = composed()
+    assert cfg.synth.clutter[1] == 0 and cfg.synth.static_targets[0] > 0
+    kinds = []
+    for i in range(int(cfg.synth.val_sequences)):
+        seq = scene.synthesize_sequence({**cfg.synth, "frames": 8}, scene.sequence_seed(cfg.synth.seed, "val", i),
+                                        encode_jpeg=False)
+        truth = seq.truth_json()["targets"]
+        kinds += [truth[str(oid)]["moving"] for oid in {r[1] for r in seq.rows if 1 <= r[7] <= 10}]
+    moving = float(np.mean(kinds))
+    assert 0.3 <= moving <= 0.7, moving
+
+
+def test_discriminator_scenario_has_unlabelled_lookalikes():
+    from conftest import composed
+
+    cfg = composed("synth=discriminator")
+    assert cfg.synth.static_targets[1] == 0 and cfg.synth.clutter[0] > 0
+    seq = scene.synthesize_sequence({**cfg.synth, "frames": 3}, 1, encode_jpeg=False)
+    assert seq.clutter[1] and not any(o.annotated for o in seq.clutter[1])
+
+
+def test_motion_blur_smears_a_mover_and_low_contrast_fades_it(smoke_cfg):
+    base = {**smoke_cfg.synth, "frames": 4, "noise_sigma": 0.0, "flicker": 0.0, "jitter_px": 0.0, "targets": [6, 6],
+            "static_targets": [0, 0], "speed": [6.0, 8.0], "low_contrast": 0.0}
+    sharp = scene.synthesize_sequence({**base, "motion_blur": 0.0}, 4, encode_jpeg=False)
+    blurred = scene.synthesize_sequence({**base, "motion_blur": 1.0}, 4, encode_jpeg=False)
+    faded = scene.synthesize_sequence({**base, "motion_blur": 0.0, "low_contrast": 1.0}, 4, encode_jpeg=False)
+    grad = lambda img: float(np.abs(np.diff(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(float), axis=1)).sum())  # noqa: E731
+    boxes = [o.box for o in sharp.moving[2] if o.kind == "target" and o.box is not None]
+    assert boxes
+    edges = {}
+    for name, seq in (("sharp", sharp), ("blurred", blurred), ("faded", faded)):
+        img = seq.image(2)
+        edges[name] = sum(grad(img[int(y):int(y + h) + 1, int(x):int(x + w) + 1]) for x, y, w, h in boxes)
+    assert edges["blurred"] < 0.95 * edges["sharp"] and edges["faded"] < 0.9 * edges["sharp"], edges
 
 
 def test_occlusion_column_follows_visibility(smoke_cfg):

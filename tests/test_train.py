@@ -17,7 +17,8 @@ from pipeline.train import train
 from pipeline.yolo.trainer import checkpoint_state
 
 IMGSZ = 64
-SMOKE_VARIANTS = ["rgb", "short_mga", "long_mga", "dual_concat", "dual_mga", "dual_mga_uniform_pad"]
+SMOKE_VARIANTS = ["rgb", "short_mga", "long_mga", "dual_concat", "dual_mga", "dual_mga_uniform_pad",
+                  "dual_mga_identity_init"]
 
 
 def _write_packed(packed_dir: Path, kinds=("short", "long", "dual"), n_train: int = 4, n_val: int = 2) -> None:
@@ -73,9 +74,18 @@ def test_each_variant_trains_one_epoch(tiny, name: str):
     seen = {}
 
     def loaders(trainer) -> None:
-        seen.update(train=trainer.train_loader.dataset, val=trainer.test_loader.dataset)
+        import torch
+
+        seen.update(train=trainer.train_loader.dataset, val=trainer.test_loader.dataset,
+                    accumulate=trainer.accumulate, args_nbs=trainer.args.nbs, threads=torch.get_num_threads(),
+                    batches=len(trainer.train_loader))
 
     run = train(cfg, name, packed_dir=packed, callbacks={"on_train_start": [loaders]})
+    # the nominal batch really used: one optimiser step per round(nbs / batch) batches
+    assert seen["args_nbs"] == cfg.train.nbs and seen["accumulate"] == max(round(cfg.train.nbs / cfg.train.batch), 1)
+    import os
+
+    assert seen["threads"] == (cfg.train.cpu_threads or os.cpu_count())  # after ultralytics' device selection
     assert run == Path(cfg.train.out_dir).resolve() / name
     v = cfg.ablation.variants[name]
     fill = tuple([114] * v.channels if v.pad == "uniform" else [114, 114, 114, 0][: v.channels])
@@ -85,6 +95,8 @@ def test_each_variant_trains_one_epoch(tiny, name: str):
         assert (run / f).is_file(), f
     rows = _results(run)
     assert len(rows) == 1
+    steps = int(float(rows[0]["optimizer_steps"]))  # results.csv counts the real optimiser steps
+    assert 1 <= steps <= seen["batches"] and (seen["accumulate"] > 1 or steps == seen["batches"])
     for key in ("train/box_loss", "train/cls_loss", "train/dfl_loss", "val/box_loss"):
         assert math.isfinite(float(rows[0][key])), (key, rows[0][key])
     assert float(rows[0]["train/box_loss"]) > 0  # the boxes survived augmentation and were learnt from
@@ -170,12 +182,35 @@ def test_missing_packed_data_and_bad_variant(tiny, tmp_path: Path):
     cfg, packed = tiny
     with pytest.raises(DataError, match="dvc repro pack@dual"):
         train(cfg, "dual_mga", packed_dir=tmp_path / "nowhere")
-    with pytest.raises(ConfigError, match="unknown variant"):
+    with pytest.raises(ConfigError, match="unknown run"):
         train(cfg, "nope", packed_dir=packed)
     OmegaConf.set_struct(cfg, False)
     cfg.ablation.variants.bad = {"arch": "yolov8n", "mask": "dual", "channels": 3, "fusion": "mga", "pad": "uniform"}
+    cfg.ablation.runs.bad = {"variant": "bad", "seed": 0}
     with pytest.raises(ConfigError, match="needs channels 4"):
         train(cfg, "bad", packed_dir=packed)
+
+
+def test_nbs_sets_the_accumulation_and_a_second_seed_trains_differently(tiny):
+    cfg, packed = tiny
+    cfg.train.nbs = 8  # batch 2: 4 batches per optimiser step (ultralytics caps it at the run's 2 x 2 batches)
+    cfg.train.epochs, cfg.train.close_mosaic = 2, 0
+    seen = {}
+    run = train(cfg, "dual_mga_s1", packed_dir=packed,
+                callbacks={"on_train_start": [lambda t: seen.update(acc=t.accumulate, seed=t.args.seed)]})
+    assert seen == {"acc": 4, "seed": 1} and run.name == "dual_mga_s1"
+    assert OmegaConf.load(run / "variant.yaml").seed == 1
+
+
+def test_peer_recipe_overrides_the_schedule(tiny):
+    """A variant's own `train` block (RT-DETR's recipe in the paper profile) reaches its trainer; nbs too."""
+    cfg, packed = tiny
+    OmegaConf.set_struct(cfg, False)
+    cfg.ablation.variants.rgb.train = {"optimizer": "AdamW", "lr0": 0.0001, "weight_decay": 0.0001}
+    seen = {}
+    train(cfg, "rgb", packed_dir=packed, callbacks={"on_train_start": [
+        lambda t: seen.update(opt=t.args.optimizer, lr0=t.args.lr0, wd=t.args.weight_decay, nbs=t.args.nbs)]})
+    assert seen == {"opt": "AdamW", "lr0": 0.0001, "wd": 0.0001, "nbs": cfg.train.nbs}
 
 
 def test_rtdetr_trainer_builds_model(tiny):
@@ -193,10 +228,11 @@ def test_rtdetr_trainer_builds_model(tiny):
     data_yaml = write_data_yaml(run, (packed / "dual").resolve(), 3, [114, 114, 114])
     trainer = MotionRTDETRTrainer(
         overrides={"model": "rtdetr-l.yaml", "data": str(data_yaml), "project": str(run.parent.resolve()),
-                   "name": "rtdetr_l", "exist_ok": True, "device": "cpu", "imgsz": IMGSZ},
+                   "name": "rtdetr_l", "exist_ok": True, "device": "cpu", "imgsz": IMGSZ, "nbs": 16, "batch": 4},
         variant=variant,
     )
     assert isinstance(trainer.get_model(verbose=False), RTDETRDetectionModel)
+    assert trainer.args.nbs == 16  # the nominal batch reaches the peer's trainer as well
 
 
 def test_standalone_validator_is_channel_aware(tiny):

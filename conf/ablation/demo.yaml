@@ -1,14 +1,21 @@
-# Ablation variants of paper Tables II and III. Each becomes train@<name> / evaluate@<name> in dvc.yaml.
-# Keys of a variant:
-#   arch:     ultralytics model it is built from (yolov8n | yolov8s | yolo11n | rtdetr-l), from scratch
-#   mask:     packed dataset it reads (<data.packed_dir>/<mask>): short | long | dual
-#   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
-#   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
-#   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
-variants:             # (dict[str, variant]) name -> variant; each name becomes train@<name> and evaluate@<name>
-  rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # (variant) Table I/II baseline
-  short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # (variant) Table II row 2
-  long_mga:             {arch: yolov8n, mask: long,  channels: 4, fusion: mga,    pad: channel_aware}  # (variant) Table II row 3
-  dual_concat:          {arch: yolov8n, mask: dual,  channels: 4, fusion: concat, pad: channel_aware}  # (variant) Table II row 4
-  dual_mga:             {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: channel_aware}  # (variant) ours
-  dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # (variant) Table III
+# The demo's runs: a run is a variant trained with one seed; train@<run>, evaluate@<run>. The headline comparison
+# (rgb, dual_concat, dual_mga) gets 3 seeds, so that its differences come with an interval (per-epoch val mAP50 swings
+# 5-10 points on 90 val frames); the other variants one. A seed-0 run is named like its variant.
+defaults:
+  - base
+  - _self_
+
+runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
+  rgb:                    {variant: rgb, seed: 0}                     # (run) Table I/II baseline, seed 0
+  rgb_s1:                 {variant: rgb, seed: 1}                     # (run) seed 1
+  rgb_s2:                 {variant: rgb, seed: 2}                     # (run) seed 2
+  dual_concat:            {variant: dual_concat, seed: 0}             # (run) Table II row 4, seed 0
+  dual_concat_s1:         {variant: dual_concat, seed: 1}             # (run) seed 1
+  dual_concat_s2:         {variant: dual_concat, seed: 2}             # (run) seed 2
+  dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours, seed 0
+  dual_mga_s1:            {variant: dual_mga, seed: 1}                # (run) seed 1
+  dual_mga_s2:            {variant: dual_mga, seed: 2}                # (run) seed 2
+  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2
+  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3
+  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
+  dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start

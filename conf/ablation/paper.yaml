@@ -1,9 +1,26 @@
-# Paper ablation set: the demo set (Tables II and III) plus the Table I peers (RGB, same data and schedule).
+# Paper ablation set: Tables II and III (base) plus the Table I peers (RGB, same data), one seed each (the paper
+# reports one fixed seed; about 5 GPU-days for these runs). Add `<variant>_s<k>` runs for intervals.
+# RT-DETR-L does not train on YOLO's SGD 0.01: ultralytics documents no RT-DETR hyper-parameters beyond its notes
+# (F.grid_sample has no deterministic mode; AMP can give NaN in the bipartite matching), so it gets those notes plus the
+# RT-DETR authors' recipe (Zhao et al., CVPR 2024): AdamW, lr 1e-4, weight decay 1e-4, ~2000 warm-up iterations
+# (3 epochs of VisDrone-VID at batch 8).
 defaults:
-  - demo
+  - base
   - _self_
 
-variants:             # (dict[str, variant]) name -> variant; each name becomes train@<name> and evaluate@<name>
+variants:             # (dict[str, variant]) name -> variant
   yolov8s:              {arch: yolov8s,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
   yolo11n:              {arch: yolo11n,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
-  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
+  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware, train: {optimizer: AdamW, lr0: 0.0001, weight_decay: 0.0001, warmup_epochs: 3.0, deterministic: false, amp: false}}  # (variant) Table I peer, its own recipe
+
+runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
+  rgb:                    {variant: rgb, seed: 0}                     # (run) Table I/II baseline
+  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2
+  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3
+  dual_concat:            {variant: dual_concat, seed: 0}             # (run) Table II row 4
+  dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours
+  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
+  dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start
+  yolov8s:                {variant: yolov8s, seed: 0}                 # (run) Table I peer
+  yolo11n:                {variant: yolo11n, seed: 0}                 # (run) Table I peer
+  rtdetr_l:               {variant: rtdetr_l, seed: 0}                # (run) Table I peer

@@ -5,7 +5,10 @@ max_det: 1000                  # (int) detections kept per image (also the COCO 
 metrics_dir: reports/metrics   # (str) <metrics_dir>/<variant>.json, info/, pr/, detections/, online/
 crosscheck_tol: 0.01           # (float) max |ultralytics - faster-coco-eval| mAP (fraction) accepted by the cross-check
 ignore_overlap: 0.5            # (float) coco_*_ignore: drop GT and detections with more than this area fraction in ignored regions
-online_variants: [dual_mga]    # (list[str]) dual-mask variants also scored on the online front end's val masks
+motion_state_dir: data/motion_state  # (str) motion_state output: <dir>/<split>.json, one state per label row
+motion_threshold_px_per_frame: 0.5   # (float) real data: a box moves when its own speed (camera motion removed) exceeds this
+split_recall_conf: 0.25        # (float) confidence of the recall_moving / recall_static operating point (predict default)
+online_variants: [dual_mga]    # (list[str]) runs of dual-mask variants also scored on the online front end's val masks
 online_modes: [cascade]        # (list[str]) long-interval modes of the online front end measured (masks.online.long_mode)
 qualitative_frames: 3          # (int) val images whose detections evaluate keeps for Fig. 4 (evenly spread, not picked)
 qualitative_conf: 0.25         # (float) confidence floor of those detections (ultralytics' predict default)

@@ -1,11 +1,13 @@
 # Training schedule shared by every profile (ultralytics trainer, from scratch); the profiles change what differs.
 epochs: 20                     # (int) epochs per variant
 batch: 8                       # (int) images per batch (paper: 8)
+nbs: ${.batch}                 # (int) nominal batch: gradients are accumulated over round(nbs / batch) batches per optimiser step. = batch here (one step per batch): the small CPU datasets (180 images) would get < 3 steps per epoch at ultralytics' 64
 imgsz: 320                     # (int) training and packing size (long side); paper: 640
 optimizer: AdamW               # (str) explicit optimizer (ultralytics' `auto` ignores lr0)
 warmup_epochs: 1.0             # (float) epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
 lr0: 0.002                     # (float) initial learning rate
 device: cpu                    # (str) torch device: cpu | 0 | 0,1 (several GPUs: DDP, see the README)
+cpu_threads: 0                 # (int) torch threads for CPU training, set after ultralytics' device selection (0 = every core; ultralytics alone leaves one free)
 workers: 2                     # (int) dataloader workers
 close_mosaic: 5                # (int) last epochs without mosaic
 mosaic: 1.0                    # (float) mosaic probability

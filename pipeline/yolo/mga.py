@@ -46,6 +46,14 @@ class MGA(nn.Module):
             m = F.interpolate(mask.to(feat.dtype), size=feat.shape[-2:], mode="bilinear", align_corners=False)
         return torch.sigmoid(self.conv1(self.act(self.conv3(m))))
 
+    @torch.no_grad()
+    def identity_init(self, a0: float = 0.02) -> None:
+        """Set the last bias so that ``A = a0`` on an all-zero mask (the paper's "A ~ 0 in static regions" as the
+        starting point; PyTorch's default init gives A ~ 0.5 everywhere, a mask-blind 1.5x gain). The weights stay
+        random, so the mask path still gets gradients."""
+        r = torch.relu(self.conv3.bias)  # the 3x3 conv's output on a zero mask
+        self.conv1.bias.fill_(float(torch.logit(torch.tensor(a0))) - float((self.conv1.weight.flatten() * r).sum()))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Modulate ``x`` with the mask currently in :attr:`mask`."""
         if not torch.jit.is_tracing() and x.shape[1] != self.c1:

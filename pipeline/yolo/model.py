@@ -33,6 +33,8 @@ ARCH_YAML = {
     "rtdetr-l": "rtdetr-l.yaml",
 }
 FUSIONS = ("none", "mga", "concat")
+INITS = ("default", "identity")
+IDENTITY_A0 = 0.02  # MGA's attention on an all-zero mask after an identity-like init
 
 
 def register() -> None:
@@ -146,8 +148,9 @@ def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: b
     """A freshly initialised (from scratch, nothing downloaded) model for an ablation variant.
 
     Args:
-        variant: mapping with ``arch`` (yolov8n | yolov8s | yolo11n | rtdetr-l), ``channels`` (3 | 4) and
-            ``fusion`` (none | mga | concat); other keys (mask, pad) are ignored here.
+        variant: mapping with ``arch`` (yolov8n | yolov8s | yolo11n | rtdetr-l), ``channels`` (3 | 4),
+            ``fusion`` (none | mga | concat) and optionally ``init`` (default | identity: MGA's last bias set so that
+            A = 0.02 on an all-zero mask); other keys (mask, pad, train) are ignored here.
         nc: number of classes.
         mga_hidden: hidden width of the MGA 3x3 conv (fusion 'mga' only).
         verbose: log ultralytics' layer table.
@@ -157,7 +160,14 @@ def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: b
         ``DetectionModel`` (none) or ``RTDETRDetectionModel`` (rtdetr-l).
     """
     arch, channels, fusion = _check_variant(variant)
+    init = str(variant.get("init", "default"))
+    if init not in INITS or (init != "default" and fusion != "mga"):
+        raise ValueError(f"init {init!r}: expected one of {INITS} ('identity' for fusion 'mga' only)")
     if fusion == "mga":
-        return MotionGuidedDetectionModel(mga_yaml(hidden=mga_hidden), ch=channels, nc=nc, verbose=verbose)
+        model = MotionGuidedDetectionModel(mga_yaml(hidden=mga_hidden), ch=channels, nc=nc, verbose=verbose)
+        if init == "identity":
+            for m in model.mga_layers():
+                m.identity_init(IDENTITY_A0)
+        return model
     cls = RTDETRDetectionModel if arch.startswith("rtdetr") else DetectionModel
     return cls(ARCH_YAML[arch], ch=channels, nc=nc, verbose=verbose)

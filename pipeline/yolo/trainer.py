@@ -74,9 +74,18 @@ class _VariantModelMixin:
         _callbacks: dict | None = None,
         variant: Mapping[str, Any] | None = None,
         mga_hidden: int | None = None,
+        cpu_threads: int = 0,
     ) -> None:
         super().__init__(cfg, overrides, _callbacks)
         self._init_variant(variant, mga_hidden)
+        if self.device.type == "cpu":
+            # ultralytics' select_device leaves one core free (torch threads = cpu_count - 1); train.cpu_threads
+            # decides (0 = every core): on 2 cores one YOLOv8n step at batch 8 and 320 px is 1.7x faster on 2 threads
+            import os
+
+            import torch
+
+            torch.set_num_threads(int(cpu_threads) or os.cpu_count() or 1)
 
     def _init_variant(self, variant: Mapping[str, Any] | None, mga_hidden: int | None) -> None:
         """Use the given variant, else the one recorded in the run directory (the resume path)."""
@@ -96,6 +105,30 @@ class _VariantModelMixin:
             raise ValueError(
                 f"dataset {self.args.data} has channels={self.data['channels']} but variant {self.variant} needs {want}"
             )
+
+    optimizer_steps: int = 0
+
+    def optimizer_step(self) -> None:
+        """ultralytics' step, counted: with gradient accumulation (``nbs`` > batch) a batch is not a step, and the
+        count shows how much training a schedule really gave (written into results.csv)."""
+        super().optimizer_step()
+        self.optimizer_steps += 1
+
+    def save_metrics(self, metrics: dict) -> None:
+        """results.csv as ultralytics writes it, plus the cumulative ``optimizer_steps`` column."""
+        super().save_metrics({**metrics, "optimizer_steps": self.optimizer_steps})
+
+    def resume_training(self, ckpt: Any) -> None:
+        """ultralytics' resume, and the step count carried on from the last results.csv row."""
+        super().resume_training(ckpt)
+        csv_file = Path(self.save_dir) / "results.csv"
+        if csv_file.is_file():
+            import csv
+
+            rows = list(csv.DictReader(csv_file.open()))
+            if rows and "optimizer_steps" in {k.strip() for k in rows[-1]}:
+                last = {k.strip(): v for k, v in rows[-1].items()}
+                self.optimizer_steps = int(float(last["optimizer_steps"]))
 
     def get_model(self, cfg: Any = None, weights: Any = None, verbose: bool = True):
         """The variant's model, freshly built (``cfg`` is ignored: the variant defines the architecture), then
@@ -117,6 +150,7 @@ class MotionTrainer(_VariantModelMixin, DetectionTrainer):
         variant: the ablation variant (``arch``, ``channels``, ``fusion``, ...); None = read ``variant.yaml`` from
             the run directory (resume).
         mga_hidden: hidden width of the MGA conv; None = from ``variant.yaml`` (default 16).
+        cpu_threads: torch threads for CPU training (0 = every core), set after ultralytics' device selection.
     """
 
 

@@ -135,6 +135,20 @@ def test_mga_model_layout(mga_model: MotionGuidedDetectionModel) -> None:
     assert build_model(MGA_V, mga_hidden=4).mga_layers()[0].hidden == 4
 
 
+def test_identity_init_starts_at_a_small_attention() -> None:
+    """init: identity sets MGA's last bias so that A = 0.02 on an all-zero mask, the weights stay random."""
+    torch.manual_seed(1)
+    m = build_model({**MGA_V, "init": "identity"})
+    d = build_model(MGA_V)
+    for layer, ref in zip(m.mga_layers(), d.mga_layers()):
+        feat = torch.zeros(1, layer.c1, 8, 8)
+        assert float(layer.attention(torch.zeros(1, 1, S, S), feat).mean()) == pytest.approx(0.02, abs=1e-6)
+        assert layer.conv3.weight.abs().sum() > 0  # not zeroed: the mask path still learns
+        assert abs(float(ref.attention(torch.zeros(1, 1, S, S), feat).mean()) - 0.5) < 0.2  # PyTorch's default
+    with pytest.raises(ValueError, match="init"):
+        build_model({**RGB, "init": "identity"})
+
+
 def test_mask_changes_output(mga_model: MotionGuidedDetectionModel) -> None:
     model = deepcopy(mga_model)
     torch.manual_seed(2)

@@ -1,0 +1,17 @@
+# Ablation variants of paper Tables II and III (every profile trains them; see demo/smoke/paper for the runs).
+# Keys of a variant:
+#   arch:     ultralytics model it is built from (yolov8n | yolov8s | yolo11n | rtdetr-l), from scratch
+#   mask:     packed dataset it reads (<data.packed_dir>/<mask>): short | long | dual
+#   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
+#   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
+#   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
+#   init:     (optional) default (PyTorch's) | identity (MGA's last bias set so that A = 0.02 on an all-zero mask)
+#   train:    (optional) overrides of train.* for this variant only (a peer's own recipe)
+variants:             # (dict[str, variant]) name -> variant
+  rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # (variant) Table I/II baseline
+  short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # (variant) Table II row 2
+  long_mga:             {arch: yolov8n, mask: long,  channels: 4, fusion: mga,    pad: channel_aware}  # (variant) Table II row 3
+  dual_concat:          {arch: yolov8n, mask: dual,  channels: 4, fusion: concat, pad: channel_aware}  # (variant) Table II row 4
+  dual_mga:             {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: channel_aware}  # (variant) ours
+  dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # (variant) Table III
+  dual_mga_identity_init: {arch: yolov8n, mask: dual, channels: 4, fusion: mga,   pad: channel_aware, init: identity}  # (variant) ours, A = 0.02 at the start (the paper's "A ~ 0 in static regions")

@@ -1,0 +1,100 @@
+"""Stage `summarize`: every variant over its seeds, and each variant's difference to the baseline with an interval.
+
+    python -m pipeline.summarize [key=value ...]
+
+Reads the metrics file of every configured run (``ablation.runs``; never a glob) and writes
+``<evaluate.metrics_dir>/summary.json`` (a DVC metric)::
+
+    {"<variant>": {"seeds": [0, 1, 2],
+                   "map50": {"mean", "std", "values"}, "map50_95": {...}, "map50_moving": {...}, "map50_static": {...},
+                   "delta_map50_vs_rgb": {"mean", "ci95": [lo, hi], "values", "n", "shown"},   # not for rgb
+                   "delta_map50_95_vs_rgb": {...}, "delta_map50_moving_vs_rgb": {...}, "delta_map50_static_vs_rgb": {...}}}
+
+The differences are paired by seed (the run of the variant and the baseline's run with the same training seed see
+the same data and the same seeded augmentations); ``ci95`` is Student's t interval of the mean paired difference
+(n - 1 degrees of freedom; with 3 seeds t = 4.30, so an interval is wide unless the seeds agree). ``shown`` is 1 when
+the interval excludes 0 and 0 otherwise (also 0 with a single seed: no interval). ``std`` is the sample standard
+deviation over seeds (null with one seed).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from omegaconf import DictConfig
+
+from pipeline import contracts
+from pipeline.config import DataError, run_stage, runs_of
+from pipeline.io import atomic_write_json
+
+log = logging.getLogger("pipeline.summarize")
+
+BASELINE = "rgb"
+KEYS = ("map50", "map50_95", "map50_moving", "map50_static")
+
+
+def spread(values: Sequence[float]) -> dict[str, Any]:
+    """``{"mean", "std", "values"}`` (std: sample standard deviation, None for a single value)."""
+    a = np.asarray(values, np.float64)
+    return {"mean": round(float(a.mean()), 6), "std": round(float(a.std(ddof=1)), 6) if a.size > 1 else None,
+            "values": [round(float(v), 6) for v in a]}
+
+
+def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str, Any]:
+    """Mean of paired differences with Student's t interval; ``shown`` = the interval excludes 0."""
+    from scipy import stats
+
+    d = np.asarray(deltas, np.float64)
+    out: dict[str, Any] = {"mean": round(float(d.mean()), 6), "ci95": None, "values": [round(float(v), 6) for v in d],
+                           "n": int(d.size), "shown": 0}
+    if d.size > 1:
+        half = float(stats.t.ppf(0.5 + level / 2, d.size - 1)) * float(d.std(ddof=1)) / math.sqrt(d.size)
+        lo, hi = float(d.mean()) - half, float(d.mean()) + half
+        out["ci95"] = [round(lo, 6), round(hi, 6)]
+        out["shown"] = int(lo > 0 or hi < 0)
+    return out
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Write ``summary.json`` (see the module docstring); returns it."""
+    mdir = cfg.evaluate.metrics_dir
+    per: dict[str, dict[int, dict[str, Any]]] = {}
+    for name in cfg.ablation.variants:
+        for spec in runs_of(cfg, str(name)):
+            m = contracts.read_json(contracts.metrics_path(mdir, spec.name),
+                                    f"run `dvc repro evaluate@{spec.name}`")
+            per.setdefault(str(name), {})[spec.seed] = m
+    summary: dict[str, Any] = {}
+    base = per.get(BASELINE, {})
+    for name, by_seed in per.items():
+        seeds = sorted(by_seed)
+        doc: dict[str, Any] = {"seeds": seeds}
+        for k in KEYS:
+            vals = [by_seed[s].get(k) for s in seeds]
+            if any(v is None for v in vals):
+                raise DataError(f"{contracts.metrics_path(mdir, name)}: no {k!r} for every seed; rerun evaluate")
+            doc[k] = spread(vals)
+        if name != BASELINE and base:
+            common = [s for s in seeds if s in base]
+            for k in KEYS:
+                if common:
+                    doc[f"delta_{k}_vs_{BASELINE}"] = paired_difference([by_seed[s][k] - base[s][k] for s in common])
+        summary[name] = doc
+    atomic_write_json(contracts.summary_path(mdir), summary)
+    for name, doc in summary.items():
+        d = doc.get(f"delta_map50_vs_{BASELINE}")
+        log.info("%s (seeds %s): mAP50 %.4f +- %s%s", name, doc["seeds"], doc["map50"]["mean"], doc["map50"]["std"],
+                 f"; vs {BASELINE} {d['mean']:+.4f} CI95 {d['ci95']} ({'shown' if d['shown'] else 'not shown'})"
+                 if d else "")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m pipeline.summarize [key=value ...]``."""
+    return run_stage("pipeline.summarize", __doc__.split("\n\n")[0], run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

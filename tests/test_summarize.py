@@ -1,0 +1,53 @@
+"""Stage summarize: means and sample standard deviations over seeds, paired differences with Student's t interval."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from pipeline import contracts
+from pipeline.summarize import paired_difference, run, spread
+
+
+def test_spread_and_paired_interval_by_hand():
+    s = spread([0.5, 0.6, 0.7])
+    assert s["mean"] == pytest.approx(0.6) and s["std"] == pytest.approx(0.1)
+    assert spread([0.5])["std"] is None
+    d = paired_difference([0.10, 0.12, 0.14])  # mean 0.12, sd 0.02, t(0.975, 2) = 4.3027
+    half = 4.302653 * 0.02 / math.sqrt(3)
+    assert d["ci95"] == pytest.approx([0.12 - half, 0.12 + half], abs=1e-5) and d["shown"] == 1 and d["n"] == 3
+    assert paired_difference([-0.05, 0.02, 0.06])["shown"] == 0  # the interval holds 0
+    one = paired_difference([0.3])
+    assert one["ci95"] is None and one["shown"] == 0
+
+
+def _metrics(cfg, run: str, map50: float) -> None:
+    f = contracts.metrics_path(cfg.evaluate.metrics_dir, run)
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(json.dumps({"map50": map50, "map50_95": map50 / 2, "map50_moving": map50 + 0.1,
+                             "map50_static": map50 - 0.1}))
+
+
+def test_stage_pairs_by_seed(smoke_cfg):
+    cfg = smoke_cfg  # runs: rgb, rgb_s1, dual_mga, dual_mga_s1 (+ single-seed variants)
+    for r in cfg.ablation.runs:
+        _metrics(cfg, r, 0.3)
+    _metrics(cfg, "rgb_s1", 0.2)
+    _metrics(cfg, "dual_mga", 0.5)
+    _metrics(cfg, "dual_mga_s1", 0.3)
+    s = run(cfg)
+    assert json.loads(contracts.summary_path(cfg.evaluate.metrics_dir).read_text()) == json.loads(json.dumps(s))
+    assert s["rgb"]["seeds"] == [0, 1] and s["rgb"]["map50"]["values"] == [0.3, 0.2]
+    d = s["dual_mga"]["delta_map50_vs_rgb"]
+    assert d["values"] == [pytest.approx(0.2), pytest.approx(0.1)] and d["n"] == 2  # (0.5 - 0.3), (0.3 - 0.2)
+    assert "delta_map50_vs_rgb" not in s["rgb"]
+    assert s["short_mga"]["delta_map50_vs_rgb"]["n"] == 1  # seed 0 only: no interval
+    assert s["dual_mga"]["delta_map50_moving_vs_rgb"]["mean"] == pytest.approx(0.15)
+
+
+def test_missing_run_is_a_clear_error(smoke_cfg):
+    from pipeline.config import DataError
+
+    with pytest.raises(DataError, match="dvc repro evaluate@"):
+        run(smoke_cfg)
