@@ -55,9 +55,13 @@ def count_gflops(model: nn.Module, imgsz: int | tuple[int, int] = 640, channels:
 
 def ultralytics_gflops(model: nn.Module, imgsz: int = 640) -> float:
     """Ultralytics' own figure (thop on a dummy with the first layer's in-channels), for cross-checks."""
+    from contextlib import nullcontext
+
     from ultralytics.utils.torch_utils import get_flops
 
-    return float(get_flops(model, imgsz=imgsz))
+    allow = getattr(model, "colour_only_dummy", None)  # an MGA model reads ultralytics' 3-channel dummy as no mask
+    with allow() if allow is not None else nullcontext():
+        return float(get_flops(model, imgsz=imgsz))
 
 
 def complexity(model: nn.Module, imgsz: int = 640) -> dict[str, Any]:

@@ -8,7 +8,8 @@ exporter, AutoBackend, validator warm-up and autobatch build 4-channel dummies.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from copy import deepcopy
 from pathlib import Path
 from typing import Any
@@ -63,7 +64,11 @@ def mga_yaml(hidden: int | None = None, nc: int | None = None) -> dict[str, Any]
 
 
 class MotionGuidedDetectionModel(DetectionModel):
-    """YOLOv8n with MGA at P3/P4/P5; input (B, 4, H, W) = colour + mask, a 3-channel input means a zero mask.
+    """YOLOv8n with MGA at P3/P4/P5; input (B, 4, H, W) = colour + mask.
+
+    A 3-channel input is an error (a dropped mask channel must never pass silently), except for the two 3-channel
+    dummies ultralytics itself builds: the stride probe in ``DetectionModel.__init__`` and the FLOPs dummy of
+    ``info()`` (``get_flops`` sizes it by the first conv); there it means a zero mask.
 
     Args:
         cfg: model yaml path or dict (default: ``yolov8n-mga.yaml`` next to this module).
@@ -85,19 +90,42 @@ class MotionGuidedDetectionModel(DetectionModel):
         if not any(row[2] == "MGA" for row in cfg["head"]):
             raise ValueError(f"{cfg.get('yaml_file', 'model yaml')}: no MGA layer; use a stock DetectionModel")
         # Build the layers for colour only; DetectionModel's stride probe then runs a 3-channel dummy (zero mask).
-        super().__init__(cfg, ch=COLOR_CHANNELS, nc=nc, verbose=verbose)
+        self.__dict__["_colour_only_ok"] = True  # before nn.Module.__init__: a plain attribute
+        try:
+            super().__init__(cfg, ch=COLOR_CHANNELS, nc=nc, verbose=verbose)
+        finally:
+            self._colour_only_ok = False
         self.yaml["channels"] = INPUT_CHANNELS  # what exporter/AutoBackend/autobatch/checkpoints see
+
+    @contextmanager
+    def colour_only_dummy(self) -> Iterator[None]:
+        """While active, a 3-channel input is read as colour with a zero mask (ultralytics' FLOPs dummy)."""
+        old, self._colour_only_ok = self._colour_only_ok, True
+        try:
+            yield
+        finally:
+            self._colour_only_ok = old
+
+    def info(self, detailed: bool = False, verbose: bool = True, imgsz: int = 640):
+        """ultralytics' summary; its FLOPs dummy has the first conv's 3 channels, read as a zero mask here."""
+        with self.colour_only_dummy():
+            return super().info(detailed=detailed, verbose=verbose, imgsz=imgsz)
 
     def mga_layers(self) -> list[MGA]:
         """The MGA modules, in layer order."""
         return [m for m in self.model if isinstance(m, MGA)]
 
     @staticmethod
-    def split_input(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """(colour, mask) from a (B, 3|4, H, W) input; mask None for 3 channels."""
+    def split_input(x: torch.Tensor, colour_only_ok: bool = False) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(colour, mask) from a (B, 4, H, W) input; a (B, 3, H, W) input only when ``colour_only_ok`` (mask None)."""
         if x.dim() != 4 or x.shape[1] not in (COLOR_CHANNELS, INPUT_CHANNELS):
-            raise ValueError(f"expected a (B, 3 or 4, H, W) input, got {tuple(x.shape)}")
+            raise ValueError(f"expected a (B, 4, H, W) input (colour + motion mask), got {tuple(x.shape)}")
         if x.shape[1] == COLOR_CHANNELS:
+            if not colour_only_ok:
+                raise ValueError(
+                    f"a 3-channel input {tuple(x.shape)} reached an MGA model, which takes colour + motion mask "
+                    "(4 channels): the dataset yaml needs `channels: 4` (a packed dataset read with channels 3 drops "
+                    "the mask), and inference needs the motion front end")
             return x, None
         return x[:, :COLOR_CHANNELS], x[:, COLOR_CHANNELS:]
 
@@ -107,7 +135,7 @@ class MotionGuidedDetectionModel(DetectionModel):
         Every ultralytics path (predict, augment, loss, stride probe, profiling) funnels through here, so the
         split lives in one place and ultralytics' own loop runs unchanged.
         """
-        rgb, mask = self.split_input(x)
+        rgb, mask = self.split_input(x, bool(getattr(self, "_colour_only_ok", False)))
         layers = self.mga_layers()
         for m in layers:
             m.mask = mask

@@ -162,7 +162,10 @@ def test_mask_changes_output(mga_model: MotionGuidedDetectionModel) -> None:
     with torch.no_grad():
         y_mask = model(torch.cat([rgb, _mask()], 1))
         y_zero = model(torch.cat([rgb, torch.zeros(1, 1, S, S)], 1))
-        y_rgb = model(rgb)  # 3 channels = zero mask
+        with pytest.raises(ValueError, match="3-channel input"):  # a dropped mask channel never passes silently
+            model(rgb)
+        with model.colour_only_dummy():  # ... except for ultralytics' own 3-channel dummies: a zero mask
+            y_rgb = model(rgb)
     # An untrained eval-mode net shrinks activations layer by layer, so the head's output is ~ its biases and
     # moves little in absolute terms; the features Detect receives change by a large relative amount.
     assert not torch.equal(_out(y_mask), _out(y_zero))
@@ -217,8 +220,10 @@ def test_zero_attention_is_identity() -> None:
 
 
 def test_input_channel_errors(mga_model: MotionGuidedDetectionModel) -> None:
-    with pytest.raises(ValueError, match="3 or 4"):
+    with pytest.raises(ValueError, match=r"expected a \(B, 4, H, W\) input"):
         mga_model(torch.zeros(1, 5, S, S))
+    with pytest.raises(ValueError, match="channels: 4"):  # e.g. a packed dataset read with channels 3
+        mga_model(torch.zeros(1, 3, S, S))
     with pytest.raises(ValueError, match="channels"):
         MotionGuidedDetectionModel(ch=3, verbose=False)
 
