@@ -141,9 +141,21 @@ stages:
         - train
         - ablation.runs.${key}
         - ablation.variants.${item.variant}
-      outs:
-        - ${train.out_dir}/${key}:
+      outs:  # persist: an interrupted run resumes from last.pt (DVC would delete its outputs first otherwise)
+        - ${train.out_dir}/${key}/weights:
             persist: true
+        - ${train.out_dir}/${key}/data.yaml:
+            persist: true
+        - ${train.out_dir}/${key}/variant.yaml:
+            persist: true
+        - ${train.out_dir}/${key}/args.yaml:
+            persist: true
+      plots:  # the training curves: `dvc plots show` (optimizer_steps is a column too)
+        - ${train.out_dir}/${key}/results.csv:
+            persist: true
+            x: epoch
+            y: metrics/mAP50(B)
+            title: val mAP50 per epoch
 
   evaluate:  # val mAP, P/R at max-F1, moving vs static, MGA attention, params/GFLOPs, COCO cross-check, detections
     foreach: ${ablation.runs}
