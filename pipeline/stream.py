@@ -1,37 +1,49 @@
-"""Online inference, frame by frame, the way it runs on the drone: ORB cascade front end + detector.
+"""Online inference, frame by frame, the way it runs on the drone: ORB cascade front end + detector (+ tracker).
 
-    python -m pipeline.stream --source VIDEO_OR_FRAME_DIR --weights models/export/dual_mga/model.onnx \\
-        [--out annotated.mp4] [--save-txt detections.txt] [--mask auto|on|off] [--conf 0.25] [key=value ...]
+    python -m pipeline.stream --source SOURCE --weights models/export/dual_mga/model.onnx \\
+        [--out annotated.mp4] [--save-txt detections.txt] [--track bytetrack|botsort|botsort_own_gmc] \\
+        [--device cpu|0|cuda:0] [--pipeline|--no-pipeline] [--mask auto|on|off] [--conf 0.25] [key=value ...]
 
-- ``--source``: a video file (anything OpenCV reads) or a folder of frames (.jpg/.png/...; sorted by name; a
-  numeric file stem such as VisDrone's ``0000001.jpg`` is the frame number, so a gap in the numbers breaks the
-  motion history exactly as in the masks stage).
+- ``--source``: a video file, a folder of frames, a webcam index (``0``) or a stream URL (``rtsp://``, ``http(s)://``,
+  ...): see :mod:`pipeline.runtime` (a live source drops stale frames, as ``yolo predict`` does).
 - ``--weights``: ``.pt`` (ultralytics checkpoint, PyTorch), ``.onnx`` (onnxruntime) or ``.engine`` (TensorRT).
-  The input channels come from the weights: 4 = colour + motion mask, 3 = colour only.
-- ``--mask auto`` (default) runs the online front end exactly when the model takes 4 channels; ``on``/``off`` force
-  it and a contradiction with the weights is an error (a 3-channel model cannot take a mask; a 4-channel model
-  without its front end would see no motion at all).
+  The input channels and the mask kind come from the weights (recorded at train/export time): 4 = colour + motion
+  mask, 3 = colour only. ``--mask-kind`` is needed only for weights that do not record it; one that contradicts the
+  record is an error.
+- ``--device``: ``cpu``, a GPU index (``0``) or ``cuda:0``, as ultralytics spells it; a GPU that the backend cannot
+  use is an error, never a silent CPU run.
+- ``--mask auto`` (default) runs the online front end exactly when the model takes 4 channels (or the tracker needs
+  its homography); ``on``/``off`` force it and a contradiction with the weights is an error.
 - The front end is the online one of :func:`pipeline.frontends.make_frontend` with the ``masks.*`` settings of
   ``--params`` (params.yaml; the composed defaults of conf/ when absent): ORB, one detection and one match per
-  frame, H(t, t-long) by cascading; masks are all zero until the history exists (the first ``long`` frames).
-- ``--out``: annotated video (.mp4 = mp4v, .avi = MJPG); ``--save-txt``: one text file in the VisDrone-VID/MOT
-  layout ``frame,target_id,left,top,width,height,score,category,truncation,occlusion`` with target_id, truncation
-  and occlusion -1 (no tracking) and category = class index + 1 (VisDrone's 1..10).
-- A progress bar shows the processing rate; at the end a per-stage latency table (median / p95 / mean ms:
-  read, frontend, preprocess, detector, postprocess, write, end_to_end = frontend + preprocess + detector +
-  postprocess) is logged, and with ``--summary-json`` written as JSON.
+  frame, H(t, t-long) by the configured long mode; masks are all zero until the history exists.
+- ``--pipeline`` (default): the read and the front end of frame t+1 run in a thread while the detector runs frame t
+  (bounded queue of ``--queue`` frames; the same outputs in the same order as ``--no-pipeline``). The threads are
+  split: OpenCV gets one thread, the detector the others (onnxruntime intra-op / torch threads = CPUs - 1).
+  ``--no-pipeline`` runs one stage after the other with every CPU for each (the latency stage's settings).
+- ``--track``: ultralytics' ByteTrack or BoT-SORT on the detections (:mod:`pipeline.yolo.track`). ``botsort`` takes
+  the front end's H(t, t-1) as its camera-motion compensation (no second motion estimate; the front end then runs
+  even for a 3-channel model, whose input stays colour only); ``botsort_own_gmc`` is BoT-SORT with its own GMC.
+- ``--out``: annotated video (.mp4 = mp4v, .avi = MJPG), boxes drawn with ultralytics' ``Annotator``;
+  ``--save-txt``: the VisDrone-VID/MOT layout ``frame,target_id,left,top,width,height,score,category,truncation,
+  occlusion`` (category = class index + 1; target_id the track id when tracking, else -1; truncation and occlusion
+  -1). The file is appended to and flushed after every frame, so a killed run keeps every frame it finished.
+- A progress bar shows the rate; at the end the summary is logged (per-stage median / p95 / mean ms: read,
+  frontend, preprocess, detector, postprocess, tracker, write; end_to_end = frontend + preprocess + detector +
+  postprocess + tracker; latency = from the start of a frame's read to its output written; throughput FPS =
+  frames / wall time), and with ``--summary-json`` written as JSON.
 
-A missing or unreadable source, weights of an unsupported kind or that do not load, and a channel mismatch are
-one clear error line and exit status 2.
+A missing or unreadable source, weights of an unsupported kind or that do not load, a bad device and a channel or
+mask-kind contradiction are one clear error line and exit status 2.
 """
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -39,115 +51,62 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
 from pipeline.frontends import make_frontend
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.io import atomic_write_json
+from pipeline.runtime import OnlineRuntime, StreamError, open_source
 from pipeline.timing import stats
 
 log = logging.getLogger("pipeline.stream")
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 MASK_MODES = ("auto", "on", "off")
 MASK_KINDS = ("dual", "short", "long")
-STAGES = ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "write_ms", "end_to_end_ms")
+TRACKERS = ("bytetrack", "botsort", "botsort_own_gmc")  # pipeline.yolo.track.TRACKERS (kept light: no import)
+STAGES = ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms", "write_ms",
+          "end_to_end_ms", "latency_ms")
+COMPUTE = ("frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms")
 FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "MJPG"}
 
-
-class StreamError(ValueError):
-    """A source, output or option problem; the message says which and what to do."""
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# sources
-
-
-@dataclass
-class FrameSource:
-    """Frames of a video or a folder: iterate for ``(frame_number, BGR frame)``; ``fps`` (nominal), ``count``."""
-
-    path: Path
-    kind: str  # 'video' | 'folder'
-    fps: float
-    count: int | None
-    files: list[Path] = field(default_factory=list)
-    numbers: list[int] = field(default_factory=list)
-
-    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        if self.kind == "folder":
-            for number, f in zip(self.numbers, self.files):
-                img = cv2.imread(str(f), cv2.IMREAD_COLOR)
-                if img is None:
-                    raise StreamError(f"{f}: unreadable image (corrupt or not an image)")
-                yield number, img
-            return
-        cap = cv2.VideoCapture(str(self.path))
-        try:
-            n = 0
-            while True:
-                ok, img = cap.read()
-                if not ok:
-                    break
-                n += 1
-                yield n, img
-            if n == 0:
-                raise StreamError(f"{self.path}: OpenCV opened the video but decoded no frame (corrupt or empty)")
-        finally:
-            cap.release()
-
-
-def open_source(source: str | Path) -> FrameSource:
-    """A :class:`FrameSource` for a video file or a folder of frames (clear errors for anything else)."""
-    path = Path(source)
-    if not path.exists():
-        raise StreamError(f"{path}: no such video file or frame folder")
-    if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
-        if not files:
-            raise StreamError(f"{path}: folder holds no frames ({', '.join(IMAGE_SUFFIXES)})")
-        stems = [p.stem for p in files]
-        if all(s.isdigit() for s in stems):
-            numbers = [int(s) for s in stems]
-            files = [f for _, f in sorted(zip(numbers, files))]
-            numbers = sorted(numbers)
-        else:
-            numbers = list(range(1, len(files) + 1))
-        return FrameSource(path, "folder", 25.0, len(files), files, numbers)
-    cap = cv2.VideoCapture(str(path))
-    try:
-        if not cap.isOpened():
-            raise StreamError(f"{path}: OpenCV cannot open it as a video (unsupported or corrupt file)")
-        fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-    finally:
-        cap.release()
-    return FrameSource(path, "video", fps if 0 < fps < 1000 else 25.0, count if count > 0 else None)
+__all__ = ["StreamError", "open_source", "run_stream", "main", "mot_rows", "resolve_mask_mode", "resolve_mask_kind"]
 
 
 # ----------------------------------------------------------------------------------------------------------------
 # outputs
 
 
-def _colour(c: int) -> tuple[int, int, int]:
-    rng = np.random.default_rng(c + 7)
-    return tuple(int(v) for v in rng.integers(64, 256, 3))
-
-
-def draw(frame: np.ndarray, dets: Any, names: dict[int, str]) -> np.ndarray:
-    """A copy of ``frame`` with boxes and ``name score`` labels."""
-    out = frame.copy()
-    for (x1, y1, x2, y2), s, c in zip(dets.boxes, dets.scores, dets.classes):
-        col = _colour(int(c))
-        p1, p2 = (int(round(x1)), int(round(y1))), (int(round(x2)), int(round(y2)))
-        cv2.rectangle(out, p1, p2, col, 1, cv2.LINE_AA)
-        cv2.putText(out, f"{names.get(int(c), c)} {s:.2f}", (p1[0], max(10, p1[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4, col, 1, cv2.LINE_AA)
-    return out
-
-
-def mot_rows(frame_number: int, dets: Any) -> list[str]:
-    """VisDrone-VID/MOT rows ``frame,-1,left,top,width,height,score,category,-1,-1`` (category = class + 1)."""
+def mot_rows(frame_number: int, dets: Any, tracks: Any = None) -> list[str]:
+    """VisDrone-VID/MOT rows ``frame,id,left,top,width,height,score,category,-1,-1`` (category = class + 1): one per
+    confirmed track (its id and box) when ``tracks`` is given, else one per detection with id -1."""
     rows = []
+    if tracks is not None:
+        for (x1, y1, x2, y2), tid, s, c in zip(tracks.boxes, tracks.ids, tracks.scores, tracks.classes):
+            rows.append(f"{frame_number},{int(tid)},{x1:.1f},{y1:.1f},{x2 - x1:.1f},{y2 - y1:.1f},{s:.4f},"
+                        f"{int(c) + 1},-1,-1")
+        return rows
     for (x1, y1, x2, y2), s, c in zip(dets.boxes, dets.scores, dets.classes):
         rows.append(f"{frame_number},-1,{x1:.1f},{y1:.1f},{x2 - x1:.1f},{y2 - y1:.1f},{s:.4f},{int(c) + 1},-1,-1")
     return rows
+
+
+class RowsFile:
+    """The detections text file, written frame by frame: truncated at the start, then each frame's rows appended
+    in one write and flushed, so a killed run leaves every finished frame, each line complete. (Deliberately not the
+    temp-file + rename of the other outputs: keeping what was done is the point.)"""
+
+    def __init__(self, path: Path) -> None:
+        if path.suffix.lower() != ".txt":
+            raise StreamError(f"--save-txt {path}: expected a .txt file")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.fh = path.open("w", encoding="utf-8")
+        self.rows = 0
+
+    def write(self, rows: Sequence[str]) -> None:
+        if rows:
+            self.fh.write("".join(r + "\n" for r in rows))
+            self.fh.flush()
+            self.rows += len(rows)
+
+    def close(self) -> None:
+        self.fh.close()
 
 
 class VideoOut:
@@ -188,14 +147,16 @@ def summary_table(summary: dict[str, Any]) -> str:
             continue
         lines.append(f"{k[:-3]:<16}{s['median']:>11.2f}{s['p95']:>10.2f}{s['mean']:>10.2f}")
     f = summary["fps"]
-    lines.append(f"frames {summary['frames']}, detections {summary['detections']}, "
-                 f"end-to-end FPS {f['median']} (median) / {f['mean']} (mean), backend {summary['backend']}, "
-                 f"front end {'on' if summary['frontend'] else 'off'}")
+    lines.append(f"frames {summary['frames']} (dropped by the live reader: {summary['dropped']}), detections "
+                 f"{summary['detections']}, throughput {summary['throughput_fps']} FPS "
+                 f"({'pipelined' if summary['pipelined'] else 'sequential'}), 1000 / end-to-end ms {f['median']} "
+                 f"(median), backend {summary['backend']}, front end {'on' if summary['frontend'] else 'off'}"
+                 + (f", tracker {summary['tracker']}" if summary.get("tracker") else ""))
     return "\n".join(lines)
 
 
 def resolve_mask_mode(mode: str, channels: int, weights: Path) -> bool:
-    """Whether the front end runs, checked against the model's channels (ChannelMismatchError otherwise)."""
+    """Whether the mask feeds the detector, checked against the model's channels (ChannelMismatchError otherwise)."""
     from pipeline.yolo.infer import ChannelMismatchError
 
     if mode not in MASK_MODES:
@@ -215,6 +176,39 @@ def resolve_mask_mode(mode: str, channels: int, weights: Path) -> bool:
     return mode == "on"
 
 
+def resolve_mask_kind(given: str | None, recorded: str | None, channels: int, weights: Path) -> str | None:
+    """The mask that feeds the model: the one its weights record; ``given`` (``--mask-kind``) only fills in for
+    weights without a record, and one that contradicts the record (or a colour-only model) is an error."""
+    from pipeline.yolo.infer import ChannelMismatchError
+
+    if given is not None and given not in MASK_KINDS:
+        raise StreamError(f"--mask-kind {given!r}: expected one of {MASK_KINDS}")
+    if channels != 4:
+        if given is not None:
+            raise ChannelMismatchError(f"{weights}: --mask-kind {given}, but the model takes {channels} channels "
+                                       "(colour only, no mask); drop --mask-kind")
+        return None
+    if recorded is not None:
+        if given is not None and given != recorded:
+            raise ChannelMismatchError(f"{weights}: --mask-kind {given}, but the weights were trained on {recorded} "
+                                       "masks (recorded in the file); drop --mask-kind")
+        return recorded
+    if given is None:
+        log.warning("%s records no mask kind (weights from before the record): using dual masks; pass "
+                    "--mask-kind if the model was trained on another", weights)
+        return "dual"
+    return given
+
+
+def thread_split(pipelined: bool, cpus: int | None = None) -> dict[str, int | None]:
+    """Threads of the front end (OpenCV) and the detector: pipelined, OpenCV 1 and the detector the other CPUs (at
+    least 1); sequential, every CPU for each (None: the libraries' defaults, as in the latency stage)."""
+    n = cpus or os.cpu_count() or 1
+    if not pipelined:
+        return {"opencv": None, "detector": None}
+    return {"opencv": 1, "detector": max(1, n - 1)}
+
+
 def run_stream(
     source: str | Path,
     weights: str | Path,
@@ -222,76 +216,106 @@ def run_stream(
     out: str | Path | None = None,
     save_txt: str | Path | None = None,
     mask: str = "auto",
-    mask_kind: str = "dual",
+    mask_kind: str | None = None,
     conf: float = 0.25,
     iou: float = 0.7,
     max_det: int = 300,
     device: str = "cpu",
     max_frames: int | None = None,
     progress: bool | None = None,
+    pipelined: bool = True,
+    queue_size: int = 2,
+    track: str | None = None,
+    threads: dict[str, int | None] | None = None,
+    capture: Any = None,
 ) -> dict[str, Any]:
-    """Run the detector on every frame of ``source``; returns the summary (see :func:`summary_table`)."""
+    """Run the detector (and the tracker) on every frame of ``source``; returns the summary (see
+    :func:`summary_table`). ``threads``: ``{"opencv", "detector"}`` (default :func:`thread_split`); ``capture``:
+    the capture factory of a live source (tests)."""
     from pipeline.yolo.infer import load_detector
 
-    if mask_kind not in MASK_KINDS:
-        raise StreamError(f"--mask-kind {mask_kind!r}: expected one of {MASK_KINDS}")
-    src = open_source(source)
-    det = load_detector(weights, device=device)
-    use_mask = resolve_mask_mode(mask, det.channels, Path(weights))
-    frontend = make_frontend(cfg, "online", stream=str(source)) if use_mask else None
-    writer = VideoOut(Path(out), src.fps) if out else None
-    if save_txt and Path(save_txt).suffix.lower() != ".txt":
+    if track is not None and track not in TRACKERS:
+        raise StreamError(f"--track {track!r}: expected one of {TRACKERS}")
+    if save_txt is not None and Path(save_txt).suffix.lower() != ".txt":
         raise StreamError(f"--save-txt {save_txt}: expected a .txt file")
-    rows: list[str] = []
+    threads = thread_split(pipelined) if threads is None else threads
+    det = load_detector(weights, device=device, threads=threads["detector"])
+    feed = resolve_mask_mode(mask, det.channels, Path(weights))
+    kind = resolve_mask_kind(mask_kind, det.mask_kind, det.channels, Path(weights))
+    tracker = None
+    if track is not None:
+        from pipeline.yolo.track import Tracker
+
+        tracker = Tracker(track)
+    use_frontend = feed or (tracker is not None and tracker.needs_homography)
+    src = open_source(source, capture)
+    cv_threads = cv2.getNumThreads()
+    if threads["opencv"] is not None:
+        cv2.setNumThreads(int(threads["opencv"]))
+    frontend = make_frontend(cfg, "online", stream=str(source)) if use_frontend else None
+    rt = OnlineRuntime(det, frontend, kind or "dual", feed, tracker, conf, iou, max_det)
+    writer = VideoOut(Path(out), src.fps) if out else None
+    rows = RowsFile(Path(save_txt)) if save_txt else None
     times: dict[str, list[float]] = {k: [] for k in STAGES}
     n_frames = n_dets = 0
     total = src.count if max_frames is None else min(src.count or max_frames, max_frames)
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=f"stream {src.path.name}", unit="frame", disable=progress is False or None)
+    bar = tqdm(total=total, desc=f"stream {Path(src.name).name or src.name}", unit="frame",
+               disable=progress is False or None)
+    gen = rt.run(src, pipelined=pipelined, queue_size=queue_size, max_frames=max_frames)
+    t_begin = time.perf_counter()
     try:
-        it = iter(src)
-        while max_frames is None or n_frames < max_frames:
+        for res in gen:
             t0 = time.perf_counter()
-            try:
-                number, frame = next(it)
-            except StopIteration:
-                break
-            t1 = time.perf_counter()
-            m = getattr(frontend.push(frame, number).masks, mask_kind) if frontend is not None else None
-            t2 = time.perf_counter()
-            dets = det.detect(frame, m, conf=conf, iou=iou, max_det=max_det)
-            t3 = time.perf_counter()
-            if save_txt:
-                rows.extend(mot_rows(number, dets))
+            if rows is not None:
+                rows.write(mot_rows(res.number, res.dets, res.tracks))
             if writer is not None:
-                writer.write(draw(frame, dets, det.names))
-            t4 = time.perf_counter()
-            ms = lambda a, b: 1e3 * (b - a)  # noqa: E731
-            times["read_ms"].append(ms(t0, t1))
-            times["frontend_ms"].append(ms(t1, t2) if frontend is not None else 0.0)
-            for k, v in det.last_timings.items():
-                times[k].append(v)
-            times["write_ms"].append(ms(t3, t4))
-            times["end_to_end_ms"].append(ms(t1, t3))
+                from pipeline.yolo.annotate import annotate
+
+                if res.tracks is not None:
+                    t = res.tracks
+                    img = annotate(res.frame, t.boxes, t.classes, t.scores, det.names, t.ids)
+                else:
+                    d = res.dets
+                    img = annotate(res.frame, d.boxes, d.classes, d.scores, det.names)
+                writer.write(img)
+            t1 = time.perf_counter()
+            tm = res.timings
+            for k in ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms"):
+                if k in tm and (k != "frontend_ms" or use_frontend):
+                    times[k].append(tm[k])
+            times["write_ms"].append(1e3 * (t1 - t0))
+            times["end_to_end_ms"].append(sum(tm.get(k, 0.0) for k in COMPUTE))
+            times["latency_ms"].append(1e3 * (t1 - res.t_start))
             n_frames += 1
-            n_dets += len(dets)
+            n_dets += len(res.dets)
             bar.update(1)
-            bar.set_postfix(fps=f"{1e3 / max(np.mean(times['end_to_end_ms'][-20:]), 1e-6):.1f}", dets=len(dets))
+            bar.set_postfix(fps=f"{n_frames / max(t1 - t_begin, 1e-6):.1f}", dets=len(res.dets))
     finally:
+        wall = time.perf_counter() - t_begin
         bar.close()
+        src.close()
+        gen.close()
         if writer is not None:
             writer.close()
+        if rows is not None:
+            rows.close()
+        cv2.setNumThreads(cv_threads)
     if n_frames == 0:
-        raise StreamError(f"{src.path}: no frames processed")
-    if save_txt:
-        atomic_write_text(save_txt, "\n".join(rows) + ("\n" if rows else ""))
+        raise StreamError(f"{src.name}: no frames processed")
     e2e = np.asarray(times["end_to_end_ms"])
     summary = {
-        "source": str(src.path), "weights": str(weights), "backend": det.backend, "channels": det.channels,
-        "imgsz": list(det.imgsz), "frontend": use_mask, "mask_kind": mask_kind if use_mask else None,
-        "frames": n_frames, "detections": n_dets,
-        "stages": {k: stats(v) if (k != "frontend_ms" or use_mask) else stats([]) for k, v in times.items()},
+        "source": src.name, "source_kind": src.kind, "weights": str(weights), "backend": det.backend,
+        "device": det.device, "channels": det.channels, "imgsz": list(det.imgsz), "frontend": use_frontend,
+        "mask_fed": feed, "mask_kind": kind if feed else None, "tracker": track,
+        "pipelined": bool(pipelined), "queue": int(queue_size) if pipelined else None,
+        "threads": {"opencv": cv2.getNumThreads() if threads["opencv"] is None else threads["opencv"],
+                    "detector": det.settings},
+        "frames": n_frames, "dropped": int(getattr(src, "dropped", 0)), "detections": n_dets,
+        "rows": rows.rows if rows is not None else None,
+        "stages": {k: stats(v) for k, v in times.items()},
+        "throughput_fps": round(n_frames / wall, 2) if wall > 0 else None, "wall_s": round(wall, 3),
         "fps": {"median": round(1e3 / float(np.median(e2e)), 2), "mean": round(1e3 / float(e2e.mean()), 2)},
         "out": str(out) if out else None, "save_txt": str(save_txt) if save_txt else None,
     }
@@ -317,17 +341,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``python -m pipeline.stream --source S --weights W [...]``; exit status 2 on a clear error."""
     p = argparse.ArgumentParser(prog="python -m pipeline.stream", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--source", required=True, help="video file or folder of frames")
+    p.add_argument("--source", required=True,
+                   help="video file, folder of frames, webcam index (0) or stream URL (rtsp://, http(s)://, ...)")
     p.add_argument("--weights", required=True, help=".pt, .onnx or .engine")
     p.add_argument("--out", default=None, help="annotated video to write (.mp4 or .avi)")
-    p.add_argument("--save-txt", default=None, help="detections in VisDrone-VID/MOT text format (.txt)")
-    p.add_argument("--mask", default="auto", choices=MASK_MODES, help="motion front end (default: %(default)s)")
-    p.add_argument("--mask-kind", default="dual", choices=MASK_KINDS,
-                   help="which mask feeds a 4-channel model (the variant's training mask; default %(default)s)")
-    p.add_argument("--conf", type=float, default=0.25, help="confidence threshold (default %(default)s)")
+    p.add_argument("--save-txt", default=None,
+                   help="detections (or tracks) in VisDrone-VID/MOT text format (.txt), flushed per frame")
+    p.add_argument("--track", default=None, choices=TRACKERS,
+                   help="track with ultralytics' ByteTrack / BoT-SORT (botsort: our homography as its GMC)")
+    p.add_argument("--mask", default="auto", choices=MASK_MODES, help="motion mask into the model (default: %(default)s)")
+    p.add_argument("--mask-kind", default=None, choices=MASK_KINDS,
+                   help="mask of a 4-channel model whose weights do not record it (default: the recorded one)")
+    p.add_argument("--conf", type=float, default=None,
+                   help="confidence threshold (default 0.25, 0.1 with --track as in `yolo track`)")
     p.add_argument("--iou", type=float, default=0.7, help="NMS IoU (default %(default)s)")
     p.add_argument("--max-det", type=int, default=300, help="detections per frame (default %(default)s)")
-    p.add_argument("--device", default="cpu", help="cpu | cuda[:i] (default %(default)s)")
+    p.add_argument("--device", default="cpu", help="cpu | 0 | cuda:0 (default %(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--pipeline", dest="pipeline", action="store_true", default=True,
+                   help="front end of frame t+1 while the detector runs frame t (default)")
+    g.add_argument("--no-pipeline", dest="pipeline", action="store_false", help="one stage after the other")
+    p.add_argument("--queue", type=int, default=2, help="frames queued between the two threads (default %(default)s)")
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--summary-json", default=None, help="also write the summary as JSON here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -337,14 +371,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_logging()
     from pipeline.yolo.infer import WeightsError
 
+    conf = args.conf if args.conf is not None else (0.1 if args.track else 0.25)
     try:
         cfg = stream_config(args.params, args.overrides)
         summary = run_stream(args.source, args.weights, cfg, out=args.out, save_txt=args.save_txt, mask=args.mask,
-                             mask_kind=args.mask_kind, conf=args.conf, iou=args.iou, max_det=args.max_det,
-                             device=args.device, max_frames=args.max_frames, progress=not args.no_progress)
+                             mask_kind=args.mask_kind, conf=conf, iou=args.iou, max_det=args.max_det,
+                             device=args.device, max_frames=args.max_frames, progress=not args.no_progress,
+                             pipelined=args.pipeline, queue_size=args.queue, track=args.track)
     except (StreamError, WeightsError, ConfigError, DataError) as exc:
         log.error("%s", exc)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C on a camera: what was written stays (the text file is flushed per frame)
+        log.warning("interrupted")
+        return 130
     log.info("per-stage latency (%s):\n%s", args.source, summary_table(summary))
     if args.summary_json:
         atomic_write_json(args.summary_json, summary)

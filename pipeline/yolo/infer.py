@@ -50,6 +50,58 @@ class ChannelMismatchError(WeightsError):
     """The model's input channels do not match what the caller feeds (mask given to RGB weights or vice versa)."""
 
 
+class DeviceError(WeightsError):
+    """A ``--device`` that is not a device name, or names a GPU that this machine or backend cannot use."""
+
+
+def parse_device(device: str | int | None) -> str:
+    """ultralytics' device spellings -> ``'cpu'`` or ``'cuda:<i>'``.
+
+    ``cpu``; ``0`` / ``1`` / ``0,1`` (GPU index; the first of a list: one stream runs on one GPU); ``cuda`` (GPU 0);
+    ``cuda:1``. Anything else (``mps``, ``gpu``, ``-1``) is a :class:`DeviceError`. Availability is checked by the
+    backend that loads the weights.
+    """
+    s = ("cpu" if device is None else str(device)).strip().lower().replace(" ", "")
+    if s in ("", "cpu"):
+        return "cpu"
+    idx = "0" if s == "cuda" else s.removeprefix("cuda:").split(",")[0]
+    if not idx.isdigit():
+        raise DeviceError(f"--device {device!r}: expected cpu, a GPU index (0, 1, ...), cuda or cuda:<i>")
+    return f"cuda:{int(idx)}"
+
+
+def _check_torch_gpu(device: str, weights: Path) -> None:
+    import torch
+
+    if not torch.cuda.is_available():
+        raise DeviceError(f"{weights}: --device {device}, but torch sees no CUDA GPU here; use --device cpu")
+    i = int(device.split(":")[1])
+    if i >= torch.cuda.device_count():
+        raise DeviceError(f"{weights}: --device {device}, but torch sees {torch.cuda.device_count()} GPU(s); "
+                          "use a smaller index or --device cpu")
+
+
+def ort_settings(threads: int | None = None, spinning: bool = False) -> dict[str, Any]:
+    """The onnxruntime session settings of every timed or streamed run (the stream and the latency stage build their
+    sessions from this one function, so their numbers are comparable): ``intra_op_num_threads`` (default: all CPUs),
+    ``inter_op_num_threads`` 1, sequential execution, and whether idle worker threads spin."""
+    return {"intra_op_num_threads": int(threads or os.cpu_count() or 1), "inter_op_num_threads": 1,
+            "execution_mode": "sequential", "allow_spinning": bool(spinning)}
+
+
+def ort_session_options(settings: dict[str, Any]) -> Any:
+    """An ``onnxruntime.SessionOptions`` from :func:`ort_settings`."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = int(settings["intra_op_num_threads"])
+    opts.inter_op_num_threads = int(settings["inter_op_num_threads"])
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    if not settings["allow_spinning"]:  # idle worker threads sleep instead of spinning (else they steal the CPU from
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # the next stage, e.g. the front end)
+    return opts
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # Pre- and post-processing (numpy only)
 
@@ -202,6 +254,9 @@ class Detector:
 
     Call it on a BGR frame (and a mask for a 4-channel model). ``last_timings`` holds the milliseconds of the
     last call: ``preprocess_ms``, ``detector_ms`` (the network, incl. host/device copies), ``postprocess_ms``.
+    ``mask_kind``: the motion mask the model was trained on (``short`` | ``long`` | ``dual``) as recorded in the
+    checkpoint (``model.yaml["mask_kind"]``) or the ONNX metadata at train/export time; None for a 3-channel model
+    or weights that predate the record. ``settings``: the backend's thread settings (onnxruntime: ort_settings).
     """
 
     weights: Path
@@ -211,6 +266,8 @@ class Detector:
     names: dict[int, str]
     device: str = "cpu"
     last_timings: dict[str, float] = field(default_factory=dict)
+    mask_kind: str | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
 
     # -- subclasses implement `forward`
     def forward(self, x: np.ndarray) -> np.ndarray:
@@ -273,7 +330,8 @@ class Detector:
     def describe(self) -> dict[str, Any]:
         """JSON-ready summary."""
         return {"weights": str(self.weights), "backend": self.backend, "channels": self.channels,
-                "imgsz": list(self.imgsz), "device": self.device}
+                "imgsz": list(self.imgsz), "device": self.device, "mask_kind": self.mask_kind,
+                "settings": dict(self.settings)}
 
 
 def _imgsz(v: Any) -> tuple[int, int]:
@@ -343,10 +401,28 @@ class TensorRTDetector(Detector):
         return y.float().cpu().numpy()
 
 
-def _load_torch(path: Path, device: str) -> TorchDetector:
+MASK_KINDS = ("short", "long", "dual")
+
+
+def _recorded_mask_kind(value: Any, path: Path) -> str | None:
+    """A recorded mask kind, checked (None when absent)."""
+    if value in (None, "", "None", "none"):
+        return None
+    if str(value) not in MASK_KINDS:
+        raise WeightsError(f"{path}: records mask kind {value!r}; expected one of {MASK_KINDS}")
+    return str(value)
+
+
+def _load_torch(path: Path, device: str, threads: int | None = None) -> TorchDetector:
     import pipeline.yolo  # noqa: F401  offline switches + MGA registration before unpickling
     from ultralytics.nn.tasks import load_checkpoint
 
+    if device != "cpu":
+        _check_torch_gpu(device, path)
+    if threads:
+        import torch
+
+        torch.set_num_threads(int(threads))
     try:
         model, ckpt = load_checkpoint(str(path), device=device, fuse=True)
     except Exception as exc:  # noqa: BLE001  a corrupt file, a non-checkpoint pickle, a missing class
@@ -356,22 +432,24 @@ def _load_torch(path: Path, device: str) -> TorchDetector:
     args = ckpt.get("train_args") or {}
     imgsz = _imgsz(args.get("imgsz", 640))
     nc = int(getattr(model, "nc", 0) or 0)
+    kind = _recorded_mask_kind(getattr(model, "yaml", {}).get("mask_kind"), path)
+    import torch
+
     return TorchDetector(path, "torch", channels, imgsz, _names(getattr(model, "names", None), nc), device,
-                         model=model)
+                         mask_kind=kind, settings={"torch_threads": torch.get_num_threads()}, model=model)
 
 
-def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = True) -> OnnxDetector:
+def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = False) -> OnnxDetector:
     import onnxruntime as ort
 
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = int(threads or os.cpu_count() or 1)
-    if not spinning:  # idle worker threads sleep instead of spinning (else they steal the CPU from the next stage)
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
-    opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    providers = ["CPUExecutionProvider"]
-    if device != "cpu" and "CUDAExecutionProvider" in ort.get_available_providers():
-        providers.insert(0, "CUDAExecutionProvider")
+    settings = ort_settings(threads, spinning)
+    opts = ort_session_options(settings)
+    providers: list[Any] = ["CPUExecutionProvider"]
+    if device != "cpu":
+        if "CUDAExecutionProvider" not in ort.get_available_providers():
+            raise DeviceError(f"{path}: --device {device}, but this onnxruntime has no CUDA provider "
+                              f"({ort.get_available_providers()}); install onnxruntime-gpu or use --device cpu")
+        providers.insert(0, ("CUDAExecutionProvider", {"device_id": int(device.split(":")[1])}))
     try:
         sess = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
     except Exception as exc:  # noqa: BLE001  onnxruntime raises its own exception types
@@ -382,14 +460,18 @@ def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = Tr
     if len(shape) != 4:
         raise WeightsError(f"{path}: input {inp.name!r} has shape {shape}; expected (1, C, H, W)")
     channels = shape[1] if isinstance(shape[1], int) else int(meta.get("channels", 3))
+    if "channels" in meta and str(meta["channels"]).isdigit() and int(meta["channels"]) != int(channels):
+        raise ChannelMismatchError(f"{path}: the metadata says {meta['channels']} input channels but the graph input "
+                                   f"{inp.name!r} has {channels}; re-export the model (`dvc repro export`)")
     if isinstance(shape[2], int) and isinstance(shape[3], int):
         imgsz = (shape[2], shape[3])
     else:
         imgsz = _imgsz(meta.get("imgsz", 640))
     out_shape = sess.get_outputs()[0].shape
     nc = out_shape[1] - 4 if len(out_shape) == 3 and isinstance(out_shape[1], int) else None
-    dev = "cuda" if providers[0].startswith("CUDA") else "cpu"
+    dev = device if sess.get_providers()[0].startswith("CUDA") else "cpu"
     return OnnxDetector(path, "onnxruntime", int(channels), imgsz, _names(meta.get("names"), nc), dev,
+                        mask_kind=_recorded_mask_kind(meta.get("mask_kind"), path), settings=settings,
                         session=sess, input_name=inp.name)
 
 
@@ -432,28 +514,33 @@ def _load_engine(path: Path, device: str) -> TensorRTDetector:
         nc = s[1] - 4 if len(s) == 3 else nc
     names = getattr(eng, "names", None) or None
     sibling = path.with_suffix(".onnx")
-    if not names and sibling.is_file():  # an engine built with trtexec has no metadata: take the ONNX file's names
+    sib_meta: dict[str, str] = {}
+    if sibling.is_file():  # an engine built with trtexec has no metadata; ours never has the mask kind
         try:
             import onnx
 
-            names = {p.key: p.value for p in onnx.load(str(sibling), load_external_data=False).metadata_props}.get("names")
-        except Exception:  # noqa: BLE001  names are cosmetic
-            names = None
+            sib_meta = {p.key: p.value for p in onnx.load(str(sibling), load_external_data=False).metadata_props}
+        except Exception:  # noqa: BLE001  names and the mask kind are then unknown, not wrong
+            sib_meta = {}
+    names = names or sib_meta.get("names")
     return TensorRTDetector(path, "tensorrt", int(shape[1]), (int(shape[2]), int(shape[3])), _names(names, nc),
-                            str(dev), engine=eng)
+                            str(dev), mask_kind=_recorded_mask_kind(sib_meta.get("mask_kind"), sibling),
+                            engine=eng)
 
 
 def load_detector(
-    weights: str | Path, device: str = "cpu", threads: int | None = None, ort_spinning: bool = True
+    weights: str | Path, device: str | int = "cpu", threads: int | None = None, ort_spinning: bool = False
 ) -> Detector:
     """Load ``weights`` by its suffix: ``.pt`` (torch), ``.onnx`` (onnxruntime), ``.engine`` (TensorRT).
 
-    ``device``: 'cpu' or 'cuda[:i]' (torch, onnxruntime's CUDA provider when installed; TensorRT is always GPU).
-    ``threads``: onnxruntime intra-op threads (default: all CPUs; torch uses ``torch.set_num_threads``).
-    ``ort_spinning``: let onnxruntime's idle threads spin (lowest latency when it runs alone; turn it off when other
-    CPU work, e.g. another backend or the front end, runs between inferences).
+    ``device``: any spelling of :func:`parse_device` (``cpu``, ``0``, ``cuda:0``); a GPU that torch or
+    onnxruntime cannot use is a :class:`DeviceError` (never a silent fall-back to the CPU). TensorRT is always GPU.
+    ``threads``: onnxruntime intra-op threads, or torch's threads (default: all CPUs / torch's default).
+    ``ort_spinning``: let onnxruntime's idle threads spin (lowest latency when it runs alone; off by default, since
+    other CPU work, e.g. the front end or another backend, runs between inferences: see :func:`ort_settings`).
     Raises :class:`WeightsError` with the reason for a missing file, an unknown suffix or a load failure.
     """
+    device = parse_device(device)
     path = Path(weights)
     if not path.is_file():
         raise WeightsError(f"{path}: no such weights file")
@@ -464,7 +551,7 @@ def load_detector(
             f"{sorted(WEIGHT_SUFFIXES)} (an ultralytics checkpoint, an exported ONNX file, a TensorRT engine)"
         )
     if kind == "torch":
-        det: Detector = _load_torch(path, device)
+        det: Detector = _load_torch(path, device, threads)
     elif kind == "onnxruntime":
         det = _load_onnx(path, device, threads, ort_spinning)
     else:

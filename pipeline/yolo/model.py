@@ -158,6 +158,17 @@ def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: b
     """
     arch, channels, fusion = _check_variant(variant)
     if fusion == "mga":
-        return MotionGuidedDetectionModel(mga_yaml(hidden=mga_hidden), ch=channels, nc=nc, verbose=verbose)
-    cls = RTDETRDetectionModel if arch.startswith("rtdetr") else DetectionModel
-    return cls(ARCH_YAML[arch], ch=channels, nc=nc, verbose=verbose)
+        model: DetectionModel = MotionGuidedDetectionModel(mga_yaml(hidden=mga_hidden), ch=channels, nc=nc,
+                                                           verbose=verbose)
+    else:
+        cls = RTDETRDetectionModel if arch.startswith("rtdetr") else DetectionModel
+        model = cls(ARCH_YAML[arch], ch=channels, nc=nc, verbose=verbose)
+    record_inputs(model, channels, variant.get("mask"))
+    return model
+
+
+def record_inputs(model: Any, channels: int, mask: str | None) -> None:
+    """Record what the model reads in ``model.yaml`` (pickled into every checkpoint, so the stream reads it back):
+    ``channels`` and ``mask_kind`` (the training mask of a 4-channel model; None for a colour-only one)."""
+    model.yaml["channels"] = int(channels)
+    model.yaml["mask_kind"] = str(mask) if int(channels) == INPUT_CHANNELS and mask else None
