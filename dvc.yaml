@@ -245,6 +245,42 @@ stages:
       - ${export.latency_dir}:
           cache: false  # small JSON files, committed: pipeline/report.py renders them
 
+  track:  # ultralytics' ByteTrack / BoT-SORT (own GMC | our homography) on a variant's detections over the val sequences; HOTA/MOTA/IDF1 (TrackEval)
+    matrix:
+      variant: ${track.variants}
+      tracker: ${track.trackers}
+    cmd: python -m pipeline.track --variant ${item.variant} --tracker ${item.tracker}
+    deps:
+      - pipeline/track.py
+      - pipeline/runtime.py
+      - pipeline/mot.py
+      - pipeline/scoring.py
+      - pipeline/frontends.py
+      - pipeline/motion
+      - pipeline/yolo
+      - pipeline/contracts.py
+      - pipeline/config.py
+      - pipeline/schema.py
+      - pipeline/env.py
+      - pipeline/io.py
+      - ${train.out_dir}/${item.variant}/weights/best.pt
+      - ${data.interim_dir}   # val manifest, tracks.csv (ground-truth ids), ignored.json, others.json
+      - ${data.raw_dir}       # the val frames
+    params:
+      - seed
+      - profile
+      - data.source
+      - data.raw_dir
+      - masks
+      - track
+      - ablation.variants
+    metrics:
+      - ${evaluate.metrics_dir}/track_${item.variant}_${item.tracker}.json:
+          cache: false
+    outs:
+      - ${evaluate.metrics_dir}/info/track_${item.variant}_${item.tracker}.json:
+          cache: false
+
   report:  # reports/tables.md: the paper's tables beside the paper's numbers
     cmd: python -m pipeline.report
     deps:
@@ -268,6 +304,7 @@ stages:
       - ablation.variants
       - evaluate
       - export.latency_dir
+      - track
     outs:
       - reports/tables.md:
           cache: false

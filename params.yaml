@@ -150,5 +150,24 @@ export:
   latency_warmup: 5
   mga_overhead_goal: 1.05
   latency_dir: reports/latency
+track:
+  variants:
+  - rgb
+  - dual_mga
+  trackers:
+  - bytetrack
+  - botsort_own_gmc
+  - botsort
+  conf: 0.1
+  iou: 0.7
+  max_det: 300
+  device: cpu
+  max_frames: 0
+  classes:
+  - 0
+  - 3
+  - 4
+  - 5
+  - 8
 profile: demo
 seed: 0

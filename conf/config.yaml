@@ -11,6 +11,7 @@ defaults:
   - ablation: demo
   - evaluate: default
   - export: default
+  - track: default
   - experiment: demo
   - _self_
 

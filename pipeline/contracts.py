@@ -157,6 +157,23 @@ def read_ignored(interim_dir: str | Path, split: str) -> dict[str, dict[str, lis
         raise DataError(f"{path}: unreadable ({exc}); {INGEST_HINT}") from exc
 
 
+def others_path(interim_dir: str | Path, split: str) -> Path:
+    """``{seq: {str(frame): [[left, top, width, height], ...]}}``: the category-11 ("others") boxes, frame pixels
+    (not labels; ignored regions of the VisDrone-MOT toolkit, with category 0)."""
+    return Path(interim_dir) / split / "others.json"
+
+
+def read_others(interim_dir: str | Path, split: str) -> dict[str, dict[str, list[list[int]]]]:
+    """The category-11 boxes of ``split`` (empty when the file is missing: ingested before it existed)."""
+    path = others_path(interim_dir, split)
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except ValueError as exc:
+        raise DataError(f"{path}: unreadable ({exc}); {INGEST_HINT}") from exc
+
+
 TRACK_COLUMNS: tuple[str, ...] = ("sequence", "frame", "target_id", "cls", "left", "top", "width", "height")
 
 
@@ -473,6 +490,16 @@ def metrics_path(metrics_dir: str | Path, run: str) -> Path:
 def online_metrics_path(metrics_dir: str | Path, run: str, mode: str) -> Path:
     """Numbers of a run scored on the online front end's val masks of long-interval ``mode``: a DVC metric."""
     return Path(metrics_dir) / "online" / run / f"{mode}.json"
+
+
+def track_metrics_path(metrics_dir: str | Path, run: str, tracker: str) -> Path:
+    """Numbers only (a DVC metric): HOTA, MOTA, IDF1, ... of ``tracker`` on ``run``'s detections (the track stage)."""
+    return Path(metrics_dir) / f"track_{run}_{tracker}.json"
+
+
+def track_info_path(metrics_dir: str | Path, run: str, tracker: str) -> Path:
+    """The strings and settings of a track evaluation (not a metric): ``<metrics_dir>/info/track_<run>_<tracker>.json``."""
+    return Path(metrics_dir) / "info" / f"track_{run}_{tracker}.json"
 
 
 def info_path(metrics_dir: str | Path, run: str) -> Path:

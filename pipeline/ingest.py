@@ -17,6 +17,8 @@ failed run never leaves partial output and the previous output is replaced as a 
   per manifest frame, empty when no box is kept.
 - ``<split>/ignored.json``: ``{seq: {str(frame): [[left, top, width, height], ...]}}``: the ignored regions
   (category 0) clipped to the image, in pixels, for evaluation. Every sequence has a key.
+- ``<split>/others.json``: the category-11 ("others") boxes in the same layout, clipped: not labels, but the
+  VisDrone-MOT toolkit's ignored regions besides category 0 (the track stage drops what lies in them).
 - ``<split>/tracks.csv``: every kept box with its target id (``pipeline.contracts.TRACK_COLUMNS``), per frame
   in label-row order: the ground-truth tracks for tracking evaluation and for the motion state of each box.
 - ``summary.json``: ``{"names": [...], "drop_order": [...], "splits": {split: SUMMARY}}`` where SUMMARY has
@@ -63,6 +65,7 @@ from pipeline.visdrone import (
     AnnotationRow,
     BadItem,
     convert_rows,
+    others_regions,
     format_yolo,
     parse_annotation_text,
 )
@@ -221,6 +224,7 @@ class SplitResult:
     labels: dict[tuple[str, int], str] = field(default_factory=dict)
     tracks: list[TrackBox] = field(default_factory=list)
     ignored: dict[str, dict[str, list[list[int]]]] = field(default_factory=dict)
+    others: dict[str, dict[str, list[list[int]]]] = field(default_factory=dict)
     counts: Counter = field(default_factory=Counter)
     bad: list[BadItem] = field(default_factory=list)
 
@@ -339,6 +343,7 @@ def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> Sp
                 by_frame[r.frame].append(r)
         res.counts["sequences"] += 1
         seq_ignored: dict[str, list[list[int]]] = {}
+        seq_others: dict[str, list[list[int]]] = {}
         for n in sorted(frames):
             if (seq, n) not in sizes:
                 continue
@@ -349,10 +354,14 @@ def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> Sp
             res.counts["frames_without_boxes"] += not lab.boxes
             if lab.ignored:
                 seq_ignored[str(n)] = lab.ignored
+            others = others_regions(by_frame.get(n, ()), w, h)
+            if others:
+                seq_others[str(n)] = others
             res.manifest.append(FrameRow(seq, n, relative_posix(frames[n]), w, h))
             res.labels[(seq, n)] = format_yolo(lab.boxes)
             res.tracks += [TrackBox(seq, n, tid, cls, x1, y1, x2 - x1, y2 - y1) for tid, cls, x1, y1, x2, y2 in lab.kept]
         res.ignored[seq] = seq_ignored
+        res.others[seq] = seq_others
     return res
 
 
@@ -372,6 +381,8 @@ def write_split(res: SplitResult, out: Path) -> None:
         f.write_text(text, encoding="utf-8")
     contracts.ignored_path(interim, split).write_text(json.dumps(res.ignored, separators=(",", ":")) + "\n",
                                                       encoding="utf-8")
+    contracts.others_path(interim, split).write_text(json.dumps(res.others, separators=(",", ":")) + "\n",
+                                                     encoding="utf-8")
 
 
 def replace_dir(tmp: Path, target: Path) -> None:

@@ -214,6 +214,49 @@ def table_latency(latency: Sequence[Mapping[str, Any]]) -> str:
     return _table(header, rows)
 
 
+TRACK_ROWS = ("rgb", "dual_mga")
+TRACK_LABELS = {"bytetrack": "ByteTrack", "botsort_own_gmc": "BoT-SORT, its own GMC (sparse optical flow)",
+                "botsort": "BoT-SORT, our homography H(t, t-1)"}
+
+
+def table_tracking(cfg: Any) -> str:
+    """Tracking (beyond the paper): one row per detector (rgb, dual_mga) and tracker, from the track stage's files
+    (``contracts.track_metrics_path`` / ``track_info_path``), each row saying why when it has no numbers."""
+    import json
+
+    from pipeline import contracts
+
+    header = ["Detector", "Tracker", "HOTA %", "MOTA %", "IDF1 %", "ID switches", "tracker ms/frame",
+              "front end ms/frame (run for the tracker only)", "GT boxes / ids"]
+    t = cfg.get("track")
+    variants = list(t.variants) if t is not None else []
+    trackers = list(t.trackers) if t is not None else []
+    rows = []
+    for v in dict.fromkeys([*TRACK_ROWS, *variants]):
+        for trk in dict.fromkeys([*TRACK_LABELS, *trackers]):
+            label = [f"`{v}`", TRACK_LABELS.get(trk, f"`{trk}`")]
+            if v not in variants or trk not in trackers:
+                rows.append(label + [f"*not run in this profile (`{cfg.profile}`: track.variants / track.trackers)*"]
+                            + [""] * (len(header) - 3))
+                continue
+            mpath = contracts.track_metrics_path(cfg.evaluate.metrics_dir, v, trk)
+            ipath = contracts.track_info_path(cfg.evaluate.metrics_dir, v, trk)
+            try:
+                m, info = json.loads(mpath.read_text()), json.loads(ipath.read_text())
+            except (OSError, ValueError):
+                rows.append(label + [f"*missing: run `dvc repro track@{v}-{trk}`*"] + [""] * (len(header) - 3))
+                continue
+            if str(info.get("profile")) != str(cfg.profile):
+                rows.append(label + [f"*stale: {ipath} is from profile `{info.get('profile')}`; run `dvc repro "
+                                     f"track@{v}-{trk}`*"] + [""] * (len(header) - 3))
+                continue
+            fe = num(m.get("frontend_ms")) if num(m.get("frontend_for_tracker")) else None
+            rows.append(label + [_pct(m, "hota"), _pct(m, "mota"), _pct(m, "idf1"), str(m.get("id_switches", "–")),
+                                 _fmt(num(m.get("tracker_ms")), 2), _fmt(fe, 2) if fe is not None else "–",
+                                 f"{m.get('gt_dets', '–')} / {m.get('gt_ids', '–')}"])
+    return _table(header, rows)
+
+
 def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapping[str, Any]]) -> str:
     """The whole ``tables.md``."""
     ctx = run_context(cfg, entries)
@@ -270,6 +313,17 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
                   _table(["Component", "ms (ours)", "ms (paper)", "FPS (paper)"],
                          [[p.label, "*latency stage has not run (no `reports/latency/*.json`)*", f"{p.ms:.2f}",
                            _fmt(p.fps)] for p in paper.LATENCY]), ""]
+    parts += ["## Tracking (beyond the paper)", "", header_line(ctx, "none: the paper leaves tracking to future work"),
+              "",
+              "ultralytics' ByteTrack and BoT-SORT (their yaml defaults) on each detector's val detections (conf >= "
+              "`track.conf`), with the online front end replayed frame by frame as in the stream. BoT-SORT's camera-"
+              "motion compensation is either its own (a second motion estimate: sparse optical flow) or our front "
+              "end's H(t, t-1), applied as the local affine of H at each track. Scored by TrackEval (HOTA; CLEAR "
+              "MOTA and ID switches, Identity IDF1 at IoU 0.5) with the VisDrone-MOT toolkit's rules: category 0 and "
+              "11 boxes are ignored regions, the five MOT classes (`track.classes`). Tracker ms is the update call "
+              "alone, on the evaluation machine; for `rgb` with our homography the front end runs only for the "
+              "tracker, and its cost is the column after.",
+              "", table_tracking(cfg), ""]
     parts += ["## Figures", "",
               "- `figures/pr_curves.png`: PR curves at IoU 0.5 of rgb, dual_mga_uniform_pad and dual_mga (Fig. 5)",
               "- `figures/mask_visualisation.png`: one val frame, short / long / refined masks (Fig. 3)",

@@ -156,6 +156,18 @@ class ExportConf:
 
 
 @dataclass
+class TrackConf:
+    variants: List[str] = MISSING
+    trackers: List[str] = MISSING
+    conf: float = MISSING
+    iou: float = MISSING
+    max_det: int = MISSING
+    device: str = MISSING
+    max_frames: int = MISSING
+    classes: List[int] = MISSING
+
+
+@dataclass
 class Params:
     """params.yaml as a whole."""
 
@@ -167,6 +179,7 @@ class Params:
     ablation: AblationConf = field(default_factory=AblationConf)
     evaluate: EvaluateConf = field(default_factory=EvaluateConf)
     export: ExportConf = field(default_factory=ExportConf)
+    track: TrackConf = field(default_factory=TrackConf)
     profile: str = MISSING
     seed: int = MISSING
 
@@ -185,9 +198,11 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "ablation.variants.*.fusion": ("none", "mga", "concat"),
     "ablation.variants.*.pad": ("channel_aware", "uniform"),
     "evaluate.online_modes.*": ("cascade", "direct", "refine"),
+    "track.trackers.*": ("bytetrack", "botsort_own_gmc", "botsort"),
+    "track.classes.*": tuple(range(10)),
 }
 """Keys with a fixed set of values (``*`` = every item of a dict or list)."""
 
 GROUPS: tuple[str, ...] = ("data", "synth", "masks", "model", "train", "ablation", "evaluate", "export",
-                           "experiment")
+                           "track", "experiment")
 """The Hydra config groups of conf/ (``group=option`` switches them when composing, never in a stage)."""

@@ -228,10 +228,12 @@ def run_stream(
     track: str | None = None,
     threads: dict[str, int | None] | None = None,
     capture: Any = None,
+    detector: Any = None,
 ) -> dict[str, Any]:
     """Run the detector (and the tracker) on every frame of ``source``; returns the summary (see
     :func:`summary_table`). ``threads``: ``{"opencv", "detector"}`` (default :func:`thread_split`); ``capture``:
-    the capture factory of a live source (tests)."""
+    the capture factory of a live source; ``detector``: an already loaded detector instead of ``weights`` (tests,
+    benchmarks)."""
     from pipeline.yolo.infer import load_detector
 
     if track is not None and track not in TRACKERS:
@@ -239,7 +241,7 @@ def run_stream(
     if save_txt is not None and Path(save_txt).suffix.lower() != ".txt":
         raise StreamError(f"--save-txt {save_txt}: expected a .txt file")
     threads = thread_split(pipelined) if threads is None else threads
-    det = load_detector(weights, device=device, threads=threads["detector"])
+    det = detector if detector is not None else load_detector(weights, device=device, threads=threads["detector"])
     feed = resolve_mask_mode(mask, det.channels, Path(weights))
     kind = resolve_mask_kind(mask_kind, det.mask_kind, det.channels, Path(weights))
     tracker = None

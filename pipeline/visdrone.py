@@ -197,6 +197,18 @@ def convert_rows(rows: Iterable[AnnotationRow], width: int, height: int) -> Fram
     return FrameLabels(boxes, ignored, counts, kept)
 
 
+def others_regions(rows: Iterable[AnnotationRow], width: int, height: int) -> list[list[int]]:
+    """The category-11 ("others") boxes of one frame, clipped, as ``[left, top, width, height]``: the VisDrone-MOT
+    toolkit treats them as ignored regions, like category 0 (``dropObjects.m``), so the track evaluation needs them."""
+    out = []
+    for r in rows:
+        if r.category == OTHERS_CATEGORY:
+            box = clip_box(r.left, r.top, r.width, r.height, width, height)
+            if box is not None:
+                out.append([box[0], box[1], box[2] - box[0], box[3] - box[1]])
+    return out
+
+
 def format_yolo(boxes: Iterable[tuple[int, float, float, float, float]]) -> str:
     """YOLO label text: one ``cls xc yc w h`` line per box, 6 decimals; ``""`` for no boxes."""
     return "".join(f"{c} {xc:.6f} {yc:.6f} {w:.6f} {h:.6f}\n" for c, xc, yc, w, h in boxes)
