@@ -59,8 +59,9 @@ def _regions(ign: dict, oth: dict, seq: str, frame: int) -> list[list[float]]:
     return [[float(x), float(y), float(x + w), float(y + h)] for x, y, w, h in regs]
 
 
-def run(cfg: DictConfig, variant: str, tracker: str) -> dict[str, Any]:
-    """Track ``variant``'s detections with ``tracker`` over the val sequences; write and return the metrics."""
+def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> dict[str, Any]:
+    """Track ``variant``'s detections with ``tracker`` over the val sequences; write and return the metrics.
+    ``detector``: an already loaded detector instead of the variant's ``best.pt`` (tests)."""
     from pipeline.yolo.infer import WeightsError, load_detector
     from pipeline.yolo.track import TRACKERS, Tracker
 
@@ -68,11 +69,14 @@ def run(cfg: DictConfig, variant: str, tracker: str) -> dict[str, Any]:
         raise ConfigError(f"--tracker {tracker!r}: expected one of {sorted(TRACKERS)}")
     t = cfg.track
     v = get_variant(cfg, variant)
-    weights = contracts.require_weights(cfg.train.out_dir, variant)
-    try:
-        det = load_detector(weights, device=str(t.device))
-    except WeightsError as exc:
-        raise DataError(f"{exc} (track.device={t.device})") from exc
+    if detector is None:
+        weights = contracts.require_weights(cfg.train.out_dir, variant)
+        try:
+            det = load_detector(weights, device=str(t.device))
+        except WeightsError as exc:
+            raise DataError(f"{exc} (track.device={t.device})") from exc
+    else:
+        det, weights = detector, detector.weights
     channels = int(v.channels)
     if det.channels != channels:
         raise DataError(f"{weights}: {det.channels} input channels, variant {variant!r} has {channels}; retrain it")

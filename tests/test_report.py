@@ -109,3 +109,26 @@ def test_latency_table_uses_the_latency_files(tmp_path, smoke_cfg):
     assert "50.0 (onnxruntime, Test CPU)" in md  # Table I FPS prefers onnxruntime over torch
     assert "latency stage has not run" not in md
     assert "detector 1.040x rgb, end to end 1.500x (paper: 79.6 / 72.1 FPS = 1.104x)" in md
+
+
+def test_tracking_table(tmp_path, smoke_cfg):
+    from pipeline.report import table_tracking
+
+    cfg = smoke_cfg  # smoke: dual_mga x {bytetrack, botsort}
+    d = cfg.evaluate.metrics_dir
+    m = {"hota": 0.612, "mota": 0.5, "idf1": 0.7, "id_switches": 3, "tracker_ms": 0.84, "frontend_ms": 9.1,
+         "frontend_for_tracker": 0, "gt_dets": 120, "gt_ids": 9}
+    for path, doc in ((contracts.track_metrics_path(d, "dual_mga", "botsort"), m),
+                      (contracts.track_info_path(d, "dual_mga", "botsort"), {"profile": "smoke"}),
+                      (contracts.track_metrics_path(d, "dual_mga", "bytetrack"), m),
+                      (contracts.track_info_path(d, "dual_mga", "bytetrack"), {"profile": "paper"})):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(doc))
+    md = table_tracking(cfg)
+    lines = md.splitlines()
+    assert len(lines) == 2 + 6  # rgb and dual_mga x three trackers
+    ours = next(ln for ln in lines if "`dual_mga`" in ln and "our homography" in ln)
+    assert "| 61.2 | 50.0 | 70.0 | 3 | 0.84 | – | 120 / 9 |" in ours
+    assert "stale" in next(ln for ln in lines if "`dual_mga`" in ln and "| ByteTrack" in ln)
+    assert "not run in this profile" in next(ln for ln in lines if "`rgb`" in ln and "our homography" in ln)
+    assert "not run in this profile" in next(ln for ln in lines if "`dual_mga`" in ln and "own GMC" in ln)

@@ -240,3 +240,36 @@ def _check_ids(seq) -> int:
                 assert abs(row[2] - box[0]) <= 1 and abs(row[3] - box[1]) <= 1
                 gaps += 1
     return gaps
+
+
+# ------------------------------------------------------------------------------------------------- the stage
+def test_track_stage_on_ingested_synthetic_data(tmp_path):
+    """synth -> ingest -> track with oracle detections: the stage's replay, ground truth, regions and files."""
+    import json
+
+    from omegaconf import OmegaConf
+
+    from pipeline import contracts, ingest, synth, track
+    from pipeline.compose import compose_params
+
+    cfg = OmegaConf.create(compose_params(["experiment=smoke"]))
+    cfg.synth.out_dir = cfg.data.raw_dir = str(tmp_path / "raw")
+    cfg.data.interim_dir = str(tmp_path / "interim")
+    cfg.evaluate.metrics_dir = str(tmp_path / "metrics")
+    cfg.synth.frames, cfg.synth.train_sequences, cfg.synth.val_sequences = 16, 1, 2
+    cfg.masks.min_inliers = 8
+    synth.run(cfg)
+    ingest.run(cfg)
+    truth = contracts.read_tracks(cfg.data.interim_dir, "val")
+    rows = contracts.read_manifest(cfg.data.interim_dir, "val")
+    boxes = {i: [(b.target_id, b.cls, b.left, b.top, b.left + b.width, b.top + b.height)
+                 for b in truth.get((r.sequence, r.frame), [])] for i, r in enumerate(rows)}
+    oracle = OracleDetector(boxes, jitter=0.5)
+    m = track.run(cfg, "rgb", "botsort", detector=oracle)
+    assert oracle.i == len(rows) == m["frames"] and m["sequences"] == 2
+    assert m["hota"] > 0.7 and m["mota"] > 0.7 and m["idf1"] > 0.7 and m["frontend_for_tracker"] == 1
+    doc = json.loads(contracts.track_metrics_path(cfg.evaluate.metrics_dir, "rgb", "botsort").read_text())
+    assert doc == m and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in doc.values())
+    info = json.loads(contracts.track_info_path(cfg.evaluate.metrics_dir, "rgb", "botsort").read_text())
+    assert info["gmc"] == "homography" and info["profile"] == "smoke" and info["class_names"][1] == "car"
+    assert (tmp_path / "interim" / "val" / "others.json").is_file()
