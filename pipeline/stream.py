@@ -18,7 +18,8 @@
   ``--params`` (params.yaml; the composed defaults of conf/ when absent): ORB, one detection and one match per
   frame, H(t, t-long) by the configured long mode; masks are all zero until the history exists.
 - ``--pipeline`` (default): the read and the front end of frame t+1 run in a thread while the detector runs frame t
-  (bounded queue of ``--queue`` frames; the same outputs in the same order as ``--no-pipeline``). The threads are
+  (bounded queue of ``--queue`` frames, 2 for files and 1 for live sources, whose queued frames go stale; the same
+  outputs in the same order as ``--no-pipeline``). The threads are
   split: OpenCV gets one thread, the detector the others (onnxruntime intra-op / torch threads = CPUs - 1).
   ``--no-pipeline`` runs one stage after the other with every CPU for each (the latency stage's settings).
 - ``--track``: ultralytics' ByteTrack or BoT-SORT on the detections (:mod:`pipeline.yolo.track`). ``botsort`` takes
@@ -224,7 +225,7 @@ def run_stream(
     max_frames: int | None = None,
     progress: bool | None = None,
     pipelined: bool = True,
-    queue_size: int = 2,
+    queue_size: int | None = None,
     track: str | None = None,
     threads: dict[str, int | None] | None = None,
     capture: Any = None,
@@ -256,6 +257,8 @@ def run_stream(
         cv2.setNumThreads(int(threads["opencv"]))
     frontend = make_frontend(cfg, "online", stream=str(source)) if use_frontend else None
     rt = OnlineRuntime(det, frontend, kind or "dual", feed, tracker, conf, iou, max_det)
+    if queue_size is None:  # a live frame waiting in the queue goes stale too: keep one there
+        queue_size = 1 if src.kind in ("webcam", "url") else 2
     writer = VideoOut(Path(out), src.fps) if out else None
     rows = RowsFile(Path(save_txt)) if save_txt else None
     times: dict[str, list[float]] = {k: [] for k in STAGES}
@@ -363,7 +366,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     g.add_argument("--pipeline", dest="pipeline", action="store_true", default=True,
                    help="front end of frame t+1 while the detector runs frame t (default)")
     g.add_argument("--no-pipeline", dest="pipeline", action="store_false", help="one stage after the other")
-    p.add_argument("--queue", type=int, default=2, help="frames queued between the two threads (default %(default)s)")
+    p.add_argument("--queue", type=int, default=None,
+                   help="frames queued between the two threads (default: 2 for files, 1 for live sources)")
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--summary-json", default=None, help="also write the summary as JSON here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

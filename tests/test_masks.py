@@ -232,7 +232,7 @@ def test_cli(stage, tmp_path):
 def test_dask_local_cluster_bit_identical(stage, tmp_path):
     """Through joblib's dask backend: an external cluster on loopback, then the stage's own local cluster."""
     pytest.importorskip("distributed")
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import LocalCluster
 
     cfg, _, _ = stage
     run(cfg)

@@ -2,6 +2,8 @@
 
 - ``motion`` (:mod:`pipeline.bench.motion`): the motion front ends' per-frame cost, the masks stage's parallel
   speed-up and memory, and the masks' quality against ground truth.
+- ``stream`` (:mod:`pipeline.bench.stream`): the pipelined stream against the sequential one (also the ``stream`` key
+  of ``motion.json``).
 
 Speed goals live here, not in timed tests; every ratio is measured within one run (the machine is noisy).
 """

@@ -15,6 +15,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     m = sub.add_parser("motion", help="motion front ends: offline masks, online ORB cascade, SIFT online")
     m.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     m.add_argument("--frames", type=int, default=12, help="frames per synthetic resolution (default: %(default)s)")
+    st = sub.add_parser("stream", help="the pipelined stream against the sequential one (issue 10)")
+    st.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    st.add_argument("--frames", type=int, default=48, help="synthetic frames per run (default: %(default)s)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -25,6 +28,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.motion import bench_motion
 
         bench_motion(cfg, Path(args.out), args.frames)
+    elif args.what == "stream":
+        from pipeline.bench.stream import bench
+
+        bench(cfg, Path(args.out), args.frames)
     return 0
 
 

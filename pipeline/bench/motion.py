@@ -274,6 +274,10 @@ def write_markdown(doc: dict, path: Path) -> None:
         L += ["", f"Real frames (ARD100 phantom05_0600, {r['frames']} frames 1920x1080): fraction of pixels set in "
               f"the dual mask {r['offline_dual_fraction']:.5f} offline (SIFT at max_side), "
               f"{r['online_dual_fraction']:.5f} online (ORB cascade); the set pixels are the moving cars."]
+    if "stream" in doc:  # pipelined stream (pipeline/bench/stream.py)
+        from pipeline.bench.stream import markdown_lines
+
+        L += [""] + markdown_lines(doc["stream"])
     L += ["", "## Notes", ""] + [f"- {n}" for n in doc["notes"]]
     atomic_write_text(path, "\n".join(L) + "\n")
 
@@ -310,6 +314,12 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12) -> dict:
         doc["rss"] = bench_rss(cfg, tmp)
         log.info("bench quality")
         doc["quality"] = bench_quality(cfg, real)
+        # --- pipelined stream (issue 10 item 5; pipeline/bench/stream.py): motion.json's `stream` key ---
+        from pipeline.bench.stream import bench_stream
+
+        log.info("bench pipelined stream")
+        doc["stream"] = bench_stream(cfg, tmp / "stream")
+        # --- end of the stream section ---
     doc["parallel_speedup_2_jobs"] = doc["parallel"]["parallel_speedup_2_jobs"]
     doc["peak_rss_mb_per_worker"] = doc["rss"]["peak_rss_mb_per_worker"]
     doc["seconds"] = time.perf_counter() - t_all
