@@ -20,6 +20,7 @@ OpenCV and onnxruntime release the GIL in their kernels, which is what lets the 
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import threading
 import time
@@ -341,3 +342,52 @@ class OnlineRuntime:
         finally:
             stop.set()
             th.join(timeout=30)
+
+
+STAGES = ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms", "write_ms",
+          "end_to_end_ms", "latency_ms")
+COMPUTE = ("frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms")
+
+
+def thread_split(pipelined: bool, cpus: int | None = None) -> dict[str, int | None]:
+    """Threads of the front end (OpenCV) and the detector: pipelined, OpenCV 1 and the detector the other CPUs (at
+    least 1); sequential, every CPU for each (None: the libraries' defaults, as in the latency stage)."""
+    n = cpus or os.cpu_count() or 1
+    if not pipelined:
+        return {"opencv": None, "detector": None}
+    return {"opencv": 1, "detector": max(1, n - 1)}
+
+
+def drive(rt: OnlineRuntime, src: Any, pipelined: bool, queue_size: int, max_frames: int | None = None,
+          on_frame: Callable[[FrameResult], None] | None = None, bar: Any = None) -> dict[str, Any]:
+    """Run ``rt`` over ``src`` (closed at the end), call ``on_frame`` on each result (the outputs: its time is
+    ``write_ms``), and return the timings: ``frames``, ``detections``, ``stages`` (per-stage lists of ms: read,
+    frontend when it runs, preprocess, detector, postprocess, tracker, write, end_to_end = the compute stages,
+    latency = from the start of a frame's read to the end of its outputs) and ``wall_s``."""
+    times: dict[str, list[float]] = {k: [] for k in STAGES}
+    n_frames = n_dets = 0
+    gen = rt.run(src, pipelined=pipelined, queue_size=queue_size, max_frames=max_frames)
+    t_begin = time.perf_counter()
+    try:
+        for res in gen:
+            t0 = time.perf_counter()
+            if on_frame is not None:
+                on_frame(res)
+            t1 = time.perf_counter()
+            tm = res.timings
+            for k in ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms"):
+                if k in tm and (k != "frontend_ms" or rt.frontend is not None):
+                    times[k].append(tm[k])
+            times["write_ms"].append(1e3 * (t1 - t0))
+            times["end_to_end_ms"].append(sum(tm.get(k, 0.0) for k in COMPUTE))
+            times["latency_ms"].append(1e3 * (t1 - res.t_start))
+            n_frames += 1
+            n_dets += len(res.dets)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(fps=f"{n_frames / max(t1 - t_begin, 1e-6):.1f}", dets=len(res.dets))
+    finally:
+        wall = time.perf_counter() - t_begin
+        src.close()  # first: a live source's reader ends, so the front-end thread is not left waiting for frames
+        gen.close()
+    return {"frames": n_frames, "detections": n_dets, "stages": times, "wall_s": wall}

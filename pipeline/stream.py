@@ -41,8 +41,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
-import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -53,7 +51,7 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
 from pipeline.frontends import make_frontend
 from pipeline.io import atomic_write_json
-from pipeline.runtime import OnlineRuntime, StreamError, open_source
+from pipeline.runtime import STAGES, OnlineRuntime, StreamError, drive, open_source, thread_split
 from pipeline.timing import stats
 
 log = logging.getLogger("pipeline.stream")
@@ -61,9 +59,6 @@ log = logging.getLogger("pipeline.stream")
 MASK_MODES = ("auto", "on", "off")
 MASK_KINDS = ("dual", "short", "long")
 TRACKERS = ("bytetrack", "botsort", "botsort_own_gmc")  # pipeline.yolo.track.TRACKERS (kept light: no import)
-STAGES = ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms", "write_ms",
-          "end_to_end_ms", "latency_ms")
-COMPUTE = ("frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms")
 FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "MJPG"}
 
 __all__ = ["StreamError", "open_source", "run_stream", "main", "mot_rows", "resolve_mask_mode", "resolve_mask_kind"]
@@ -201,15 +196,6 @@ def resolve_mask_kind(given: str | None, recorded: str | None, channels: int, we
     return given
 
 
-def thread_split(pipelined: bool, cpus: int | None = None) -> dict[str, int | None]:
-    """Threads of the front end (OpenCV) and the detector: pipelined, OpenCV 1 and the detector the other CPUs (at
-    least 1); sequential, every CPU for each (None: the libraries' defaults, as in the latency stage)."""
-    n = cpus or os.cpu_count() or 1
-    if not pipelined:
-        return {"opencv": None, "detector": None}
-    return {"opencv": 1, "detector": max(1, n - 1)}
-
-
 def run_stream(
     source: str | Path,
     weights: str | Path,
@@ -251,62 +237,47 @@ def run_stream(
 
         tracker = Tracker(track)
     use_frontend = feed or (tracker is not None and tracker.needs_homography)
+    frontend = make_frontend(cfg, "online", stream=str(source)) if use_frontend else None
+    rt = OnlineRuntime(det, frontend, kind or "dual", feed, tracker, conf, iou, max_det)
     src = open_source(source, capture)
+    try:
+        writer = VideoOut(Path(out), src.fps) if out else None
+        rows = RowsFile(Path(save_txt)) if save_txt else None
+    except BaseException:
+        src.close()  # a live source's reader thread must not outlive a failed start
+        raise
+    if queue_size is None:  # a live frame waiting in the queue goes stale too: keep one there
+        queue_size = 1 if src.kind in ("webcam", "url") else 2
     cv_threads = cv2.getNumThreads()
     if threads["opencv"] is not None:
         cv2.setNumThreads(int(threads["opencv"]))
-    frontend = make_frontend(cfg, "online", stream=str(source)) if use_frontend else None
-    rt = OnlineRuntime(det, frontend, kind or "dual", feed, tracker, conf, iou, max_det)
-    if queue_size is None:  # a live frame waiting in the queue goes stale too: keep one there
-        queue_size = 1 if src.kind in ("webcam", "url") else 2
-    writer = VideoOut(Path(out), src.fps) if out else None
-    rows = RowsFile(Path(save_txt)) if save_txt else None
-    times: dict[str, list[float]] = {k: [] for k in STAGES}
-    n_frames = n_dets = 0
     total = src.count if max_frames is None else min(src.count or max_frames, max_frames)
     from tqdm import tqdm
 
     bar = tqdm(total=total, desc=f"stream {Path(src.name).name or src.name}", unit="frame",
                disable=progress is False or None)
-    gen = rt.run(src, pipelined=pipelined, queue_size=queue_size, max_frames=max_frames)
-    t_begin = time.perf_counter()
-    try:
-        for res in gen:
-            t0 = time.perf_counter()
-            if rows is not None:
-                rows.write(mot_rows(res.number, res.dets, res.tracks))
-            if writer is not None:
-                from pipeline.yolo.annotate import annotate
 
-                if res.tracks is not None:
-                    t = res.tracks
-                    img = annotate(res.frame, t.boxes, t.classes, t.scores, det.names, t.ids)
-                else:
-                    d = res.dets
-                    img = annotate(res.frame, d.boxes, d.classes, d.scores, det.names)
-                writer.write(img)
-            t1 = time.perf_counter()
-            tm = res.timings
-            for k in ("read_ms", "frontend_ms", "preprocess_ms", "detector_ms", "postprocess_ms", "tracker_ms"):
-                if k in tm and (k != "frontend_ms" or use_frontend):
-                    times[k].append(tm[k])
-            times["write_ms"].append(1e3 * (t1 - t0))
-            times["end_to_end_ms"].append(sum(tm.get(k, 0.0) for k in COMPUTE))
-            times["latency_ms"].append(1e3 * (t1 - res.t_start))
-            n_frames += 1
-            n_dets += len(res.dets)
-            bar.update(1)
-            bar.set_postfix(fps=f"{n_frames / max(t1 - t_begin, 1e-6):.1f}", dets=len(res.dets))
+    def outputs(res: Any) -> None:
+        if rows is not None:
+            rows.write(mot_rows(res.number, res.dets, res.tracks))
+        if writer is not None:
+            from pipeline.yolo.annotate import annotate
+
+            t = res.tracks
+            d = res.dets
+            writer.write(annotate(res.frame, t.boxes, t.classes, t.scores, det.names, t.ids) if t is not None
+                         else annotate(res.frame, d.boxes, d.classes, d.scores, det.names))
+
+    try:
+        run = drive(rt, src, pipelined, queue_size, max_frames, outputs, bar)
     finally:
-        wall = time.perf_counter() - t_begin
         bar.close()
-        src.close()
-        gen.close()
         if writer is not None:
             writer.close()
         if rows is not None:
             rows.close()
         cv2.setNumThreads(cv_threads)
+    n_frames, n_dets, times, wall = run["frames"], run["detections"], run["stages"], run["wall_s"]
     if n_frames == 0:
         raise StreamError(f"{src.name}: no frames processed")
     e2e = np.asarray(times["end_to_end_ms"])

@@ -96,6 +96,10 @@ def test_each_variant_trains_one_epoch(tiny, name: str):
     model = _weights(run / "weights" / "best.pt")
     first = next(t for k, t in model.items() if k.endswith("conv.weight"))
     assert first.shape[1] == (4 if v.fusion == "concat" else 3)  # MGA: the backbone sees colour only
+    from pipeline.yolo.infer import load_detector  # the trained checkpoint records what it reads (the stream's input)
+
+    det = load_detector(run / "weights" / "best.pt")
+    assert det.channels == v.channels and det.mask_kind == (v.mask if v.channels == 4 else None)
 
 
 def test_finished_run_is_kept_and_changed_config_starts_over(tiny, caplog: pytest.LogCaptureFixture):

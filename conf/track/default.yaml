@@ -5,6 +5,6 @@ trackers: [bytetrack, botsort_own_gmc, botsort]  # (list[str]) bytetrack | botso
 conf: 0.1                      # (float) detector confidence floor fed to the trackers (ultralytics' `yolo track` default)
 iou: 0.7                       # (float) NMS IoU of the detector
 max_det: 300                   # (int) detections per frame
-device: cpu                    # (str) detector device: cpu | 0 | cuda:0 (ultralytics' spellings)
+device: ${train.device}        # (str) detector device: cpu | 0 | cuda:0 (ultralytics spellings; default: the training device, its first GPU)
 max_frames: 0                  # (int) frames tracked per val sequence, from its first (0 = all)
 classes: [0, 3, 4, 5, 8]       # (list[int]) evaluated 0-based classes: the VisDrone-MOT toolkit's pedestrian, car, van, truck, bus

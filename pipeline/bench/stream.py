@@ -2,11 +2,13 @@
 
     python -m pipeline.bench stream [--out reports/bench] [--frames 48]
 
-What is timed: :func:`pipeline.stream.run_stream` on a folder of synthetic 640x360 frames
+What is timed: the stream's loop (:func:`pipeline.runtime.drive`, which ``pipeline.stream`` runs, without writing
+outputs) on a folder of synthetic 640x360 frames
 (:func:`pipeline.scene.synthesize_sequence`, camera motion and movers), the online front end of ``masks.online.*``
 and an untrained ``dual_mga`` (4 channels, MGA) exported to ONNX at 320 px (the real architecture and cost; its
 boxes mean nothing), onnxruntime on the CPU. Both modes run with the threads split the same way (OpenCV 1 thread,
-onnxruntime ``CPUs - 1`` intra-op threads, no spinning: :func:`pipeline.stream.thread_split`), alternately,
+onnxruntime ``CPUs - 1`` intra-op threads, no spinning: :func:`pipeline.runtime.thread_split`; one session for
+both), alternately,
 ``rounds`` times each after a warm-up; each mode's best round is kept (the machine is shared: the best round is the
 one least disturbed).
 
@@ -67,50 +69,67 @@ class _StandIn:
         return Detections.empty()
 
 
+def _run(cfg: Any, folder: Path, det: Any, pipelined: bool, max_frames: int | None = None) -> dict:
+    """One pass of the stream loop over ``folder``: throughput and per-stage stats."""
+    from pipeline.frontends import make_frontend
+    from pipeline.runtime import OnlineRuntime, drive, open_source
+    from pipeline.timing import stats
+
+    rt = OnlineRuntime(det, make_frontend(cfg, "online", stream=str(folder)), "dual", True, None, conf=0.25)
+    r = drive(rt, open_source(folder), pipelined, 2, max_frames)
+    return {"throughput_fps": round(r["frames"] / r["wall_s"], 2), "frames": r["frames"],
+            "stages": {k: stats(v) for k, v in r["stages"].items()}}
+
+
 def bench_stream(cfg: Any, tmp_dir: Path, n_frames: int = 48, rounds: int = 2, imgsz: int = 320) -> dict:
     """Sequential and pipelined stream FPS from one run (see the module docstring); returns the record."""
-    from pipeline.stream import run_stream, thread_split
+    from pipeline.runtime import thread_split
     from pipeline.yolo.exporter import export_untrained
+    from pipeline.yolo.infer import load_detector
 
     tmp_dir = Path(tmp_dir)
     onnx_path = export_untrained(VARIANT, imgsz, tmp_dir / "model")
     folder = write_frames(tmp_dir / "frames", n_frames)
     threads = thread_split(True)
-    kw = dict(progress=False, threads=threads, conf=0.25)
-    run_stream(folder, onnx_path, cfg, pipelined=False, max_frames=8, **kw)  # warm-up (onnxruntime, caches)
-    runs: dict[str, list[dict]] = {"sequential": [], "pipelined": []}
-    t0 = time.perf_counter()
-    for _ in range(max(1, rounds)):
-        for mode in ("sequential", "pipelined"):
-            runs[mode].append(run_stream(folder, onnx_path, cfg, pipelined=mode == "pipelined", **kw))
-    best = {m: max(r, key=lambda s: s["throughput_fps"]) for m, r in runs.items()}
-    seq = best["sequential"]
-    st = seq["stages"]
-    front = st["read_ms"]["median"] + st["frontend_ms"]["median"]
-    back = st["preprocess_ms"]["median"] + st["detector_ms"]["median"] + st["postprocess_ms"]["median"]
-    goal = GOAL_FRACTION * 1000.0 / max(front, back)
+    det = load_detector(onnx_path, threads=threads["detector"])
+    cv_threads = cv2.getNumThreads()
+    cv2.setNumThreads(int(threads["opencv"]))
+    try:
+        _run(cfg, folder, det, False, max_frames=8)  # warm-up (onnxruntime, caches)
+        runs: dict[str, list[dict]] = {"sequential": [], "pipelined": []}
+        t0 = time.perf_counter()
+        for _ in range(max(1, rounds)):
+            for mode in ("sequential", "pipelined"):
+                runs[mode].append(_run(cfg, folder, det, mode == "pipelined"))
+        best = {m: max(r, key=lambda x: x["throughput_fps"]) for m, r in runs.items()}
+        seq = best["sequential"]
+        st = seq["stages"]
+        front = st["read_ms"]["median"] + st["frontend_ms"]["median"]
+        back = st["preprocess_ms"]["median"] + st["detector_ms"]["median"] + st["postprocess_ms"]["median"]
+        goal = GOAL_FRACTION * 1000.0 / max(front, back)
+        standin = {f"{m}_fps": _run(cfg, folder, _StandIn(back), m == "pipelined")["throughput_fps"]
+                   for m in ("sequential", "pipelined")}
+    finally:
+        cv2.setNumThreads(cv_threads)
     pipe = best["pipelined"]["throughput_fps"]
-    standin = {}
-    for mode in ("sequential", "pipelined"):
-        r = run_stream(folder, "stand-in", cfg, pipelined=mode == "pipelined", detector=_StandIn(back), **kw)
-        standin[f"{mode}_fps"] = r["throughput_fps"]
     standin.update(detector_ms=round(back, 3), goal_fps=round(goal, 2),
                    goal_met=bool(standin["pipelined_fps"] >= goal))
     rec = {
-        "standin": standin,
         "pipelined_fps": pipe, "sequential_fps": seq["throughput_fps"],
         "pipelined_fps_rounds": [r["throughput_fps"] for r in runs["pipelined"]],
         "sequential_fps_rounds": [r["throughput_fps"] for r in runs["sequential"]],
         "speedup": round(pipe / seq["throughput_fps"], 3),
-        "frontend_ms": round(front, 3), "read_ms": st["read_ms"]["median"], "frontend_only_ms": st["frontend_ms"]["median"],
+        "frontend_ms": round(front, 3), "read_ms": st["read_ms"]["median"],
+        "frontend_only_ms": st["frontend_ms"]["median"],
         "detector_ms": round(back, 3), "network_ms": st["detector_ms"]["median"],
         "pipelined_latency_ms": best["pipelined"]["stages"]["latency_ms"]["median"],
-        "sequential_latency_ms": seq["stages"]["latency_ms"]["median"],
+        "sequential_latency_ms": st["latency_ms"]["median"],
         "goal_fps": round(goal, 2), "goal": f"pipelined_fps >= {GOAL_FRACTION} x 1000 / max(frontend_ms, detector_ms)",
-        "goal_met": bool(pipe >= goal),
+        "goal_met": bool(pipe >= goal), "standin": standin,
         "frames": n_frames, "rounds": rounds, "frame_size": [640, 360], "imgsz": imgsz, "model": "dual_mga (untrained)",
-        "backend": seq["backend"], "threads": {"opencv": threads["opencv"], "onnxruntime": threads["detector"]},
-        "cpus": os.cpu_count(), "queue": best["pipelined"]["queue"], "seconds": round(time.perf_counter() - t0, 1),
+        "backend": det.backend, "ort_settings": det.settings,
+        "threads": {"opencv": threads["opencv"], "onnxruntime": threads["detector"]},
+        "cpus": os.cpu_count(), "queue": 2, "seconds": round(time.perf_counter() - t0, 1),
     }
     log.info("stream: sequential %.1f FPS, pipelined %.1f FPS (goal >= %.1f: %s); front end %.1f ms, detector %.1f ms",
              rec["sequential_fps"], pipe, goal, "met" if rec["goal_met"] else "not met", front, back)
