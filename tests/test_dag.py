@@ -78,7 +78,12 @@ def test_smoke_dag_end_to_end(tmp_path):
     for v in params["export"]["variants"]:
         assert (repo / params["export"]["out_dir"] / v / "model.onnx").is_file()
         assert list((repo / "reports/latency").glob(f"{v}-*.json")), v
+    for v in params["track"]["variants"]:
+        for t in params["track"]["trackers"]:
+            m = json.loads((repo / "reports/metrics" / f"track_{v}_{t}.json").read_text())
+            assert {"hota", "mota", "idf1", "id_switches", "tracker_ms", "frames"} <= set(m), (v, t)
     tables = (repo / "reports/tables.md").read_text()
+    assert "Tracking (beyond the paper)" in tables
     for heading in ("Table I", "Table II", "Table III"):
         assert heading in tables
     import cv2

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -273,3 +274,48 @@ def test_track_stage_on_ingested_synthetic_data(tmp_path):
     info = json.loads(contracts.track_info_path(cfg.evaluate.metrics_dir, "rgb", "botsort").read_text())
     assert info["gmc"] == "homography" and info["profile"] == "smoke" and info["class_names"][1] == "car"
     assert (tmp_path / "interim" / "val" / "others.json").is_file()
+
+
+MOT_ANN = (Path(__file__).resolve().parents[2] / "shared" / "data" / "visdrone-mot-testdev-annotations"
+           / "uav0000249_02688_v.txt")
+
+
+@pytest.mark.skipif(not MOT_ANN.is_file(), reason="VisDrone-MOT test-dev annotations not present (../shared/data)")
+def test_real_visdrone_mot_annotations_through_ingest_and_scoring(tmp_path):
+    """Real VisDrone2019-MOT rows (first 15 frames, blank 1344x756 frames) through the same ingest: ids persist,
+    ignored regions are kept, and the ground truth scored against itself is perfect after the toolkit's drops."""
+    import cv2
+    from omegaconf import OmegaConf
+
+    from pipeline import contracts, ingest
+    from pipeline.compose import compose_params
+    from pipeline.mot import MotBox, drop_in_regions, score
+
+    seq, n = MOT_ANN.stem, 15
+    for split in ("train", "val"):
+        root = tmp_path / "raw" / contracts.split_dirname(split)
+        (root / "sequences" / seq).mkdir(parents=True)
+        (root / "annotations").mkdir()
+        rows = [ln for ln in MOT_ANN.read_text().splitlines() if ln.strip() and int(ln.split(",")[0]) <= n]
+        (root / "annotations" / f"{seq}.txt").write_text("\n".join(rows) + "\n")
+        for f in range(1, n + 1):
+            cv2.imwrite(str(root / "sequences" / seq / f"{f:07d}.jpg"), np.zeros((756, 1344, 3), np.uint8))
+    cfg = OmegaConf.create(compose_params(["experiment=smoke"]))
+    cfg.data.raw_dir, cfg.data.interim_dir = str(tmp_path / "raw"), str(tmp_path / "interim")
+    ingest.run(cfg)
+    truth = contracts.read_tracks(cfg.data.interim_dir, "val")
+    ign = contracts.read_ignored(cfg.data.interim_dir, "val")
+    frames_of = defaultdict(set)
+    for boxes in truth.values():
+        for b in boxes:
+            frames_of[b.target_id].add(b.frame)
+    assert sum(len(f) == n for f in frames_of.values()) >= 10  # real MOT ids persist over the frames
+    assert sum(len(v) for v in ign[seq].values()) > 0
+    gt = {seq: {}}
+    for f in range(1, n + 1):
+        regs = [[x, y, x + w, y + h] for x, y, w, h in ign[seq].get(str(f), [])]
+        g = [MotBox(f, b.target_id, b.cls, b.left, b.top, b.left + b.width, b.top + b.height)
+             for b in truth.get((seq, f), [])]
+        gt[seq][f] = drop_in_regions(g, regs, 756, 1344)
+    m = score(gt, gt, {seq: list(range(1, n + 1))})
+    assert m["hota"] == pytest.approx(1.0) and m["idf1"] == pytest.approx(1.0) and m["gt_ids"] >= 10
