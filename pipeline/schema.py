@@ -173,6 +173,18 @@ class ExportConf:
 
 
 @dataclass
+class TrackConf:
+    variants: List[str] = MISSING
+    trackers: List[str] = MISSING
+    conf: float = MISSING
+    iou: float = MISSING
+    max_det: int = MISSING
+    device: str = MISSING
+    max_frames: int = MISSING
+    classes: List[int] = MISSING
+
+
+@dataclass
 class Params:
     """params.yaml as a whole."""
 
@@ -184,6 +196,7 @@ class Params:
     ablation: AblationConf = field(default_factory=AblationConf)
     evaluate: EvaluateConf = field(default_factory=EvaluateConf)
     export: ExportConf = field(default_factory=ExportConf)
+    track: TrackConf = field(default_factory=TrackConf)
     profile: str = MISSING
     seed: int = MISSING
 
@@ -203,6 +216,8 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "ablation.variants.*.pad": ("channel_aware", "uniform"),
     "ablation.variants.*.init": ("default", "identity"),
     "evaluate.online_modes.*": ("cascade", "direct", "refine"),
+    "track.trackers.*": ("bytetrack", "botsort_own_gmc", "botsort"),
+    "track.classes.*": tuple(range(10)),
 }
 """Keys with a fixed set of values (``*`` = every item of a dict or list)."""
 
@@ -210,5 +225,5 @@ OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.tr
 """Keys that conf/ may leave out (the schema's default applies)."""
 
 GROUPS: tuple[str, ...] = ("data", "synth", "masks", "model", "train", "ablation", "evaluate", "export",
-                           "experiment")
+                           "track", "experiment")
 """The Hydra config groups of conf/ (``group=option`` switches them when composing, never in a stage)."""
