@@ -18,6 +18,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     st = sub.add_parser("stream", help="the pipelined stream against the sequential one (issue 10)")
     st.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     st.add_argument("--frames", type=int, default=48, help="synthetic frames per run (default: %(default)s)")
+    lo = sub.add_parser("loader", help="training dataloader: 4-channel packed PNGs vs the stock 3-channel JPEG path")
+    lo.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    lo.add_argument("--images", type=int, default=64, help="frames in each format (default: %(default)s)")
+    lo.add_argument("--batches", type=int, default=24, help="batches per measured round (default: %(default)s)")
+    ma = sub.add_parser("masks", help="masks stage at VisDrone scale: 2-job speed-up, projected hours")
+    ma.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    ma.add_argument("--sequences", type=int, default=6, help="generated 1344x756 sequences (default: %(default)s)")
+    ma.add_argument("--frames", type=int, default=30, help="frames per sequence (default: %(default)s)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -28,6 +36,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.motion import bench_motion
 
         bench_motion(cfg, Path(args.out), args.frames)
+    elif args.what == "loader":
+        from pipeline.bench.loader import bench_loader
+
+        bench_loader(Path(args.out), args.images, args.batches)
+    elif args.what == "masks":
+        from pipeline.bench.scale import bench_masks_scale
+
+        bench_masks_scale(cfg, Path(args.out), args.sequences, args.frames)
     elif args.what == "stream":
         from pipeline.bench.stream import bench
 

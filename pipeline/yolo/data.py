@@ -104,7 +104,7 @@ class ChannelAwareMosaic(Mosaic):
             covered = covered[-self.border[0] : self.border[0], -self.border[1] : self.border[1]]
         empty = ~covered
         for c in odd:
-            img[..., c][empty] = self.fill[c]
+            np.copyto(img[..., c], np.uint8(self.fill[c]), where=empty)
         return labels
 
 
@@ -127,12 +127,13 @@ class ChannelAwareRandomPerspective(RandomPerspective):
         out, M, size = labels["img"], params["M"], params["size"]
         for c in odd:
             # One channel at a time: a single border value, and no 4-channel tiling of borderValue to worry about.
-            ch = np.ascontiguousarray(src[..., c])
+            # (OpenCV's channel copies: numpy's strided ones cost several times more on a 1280x1280 mosaic.)
+            ch = cv2.extractChannel(np.ascontiguousarray(src), c)
             if self.perspective:
                 warped = cv2.warpPerspective(ch, M, dsize=size, borderValue=self.fill[c])
             else:
                 warped = cv2.warpAffine(ch, M[:2], dsize=size, borderValue=self.fill[c])
-            out[..., c] = warped
+            cv2.insertChannel(warped, out, c)
         return labels
 
 
@@ -172,9 +173,14 @@ class ChannelAwareHSV(RandomHSV):
         img = labels["img"]
         if img.ndim != 3 or img.shape[2] <= 3:
             return super().apply_image(labels, params)  # 3 channels: stock; 1 channel: stock skip
-        colour = {"img": np.ascontiguousarray(img[..., :3])}  # the stock code converts in place: needs contiguous
-        colour = super().apply_image(colour, params)  # same random draws as a 3-channel image
-        img[..., :3] = colour["img"]
+        img = np.ascontiguousarray(img)
+        # The stock code converts in place and needs a contiguous BGR image: copy the colour channels out and back
+        # with OpenCV (numpy's strided copies cost ~4x the whole HSV jitter at 640x640).
+        bgr = np.empty((*img.shape[:2], 3), np.uint8)
+        cv2.mixChannels([img], [bgr], [0, 0, 1, 1, 2, 2])
+        bgr = super().apply_image({"img": bgr}, params)["img"]  # same random draws as a 3-channel image
+        cv2.mixChannels([bgr], [img], [0, 0, 1, 1, 2, 2])
+        labels["img"] = img
         return labels
 
 
@@ -286,3 +292,22 @@ def build_channel_aware_dataset(
         data=data,
         fraction=fraction,
     )
+
+
+def train_loader(data: dict[str, Any], img_path: str, imgsz: int, batch: int, workers: int, channel_aware: bool,
+                 cache: bool | str = False, seed: int = 0) -> Any:
+    """The training dataloader ultralytics' trainer builds (mosaic, random perspective, HSV, flips), outside a
+    trainer: the channel-aware dataset of this project, or ultralytics' stock one (``channel_aware=False``).
+
+    ``data`` is a dataset dict (``names``, ``nc``, ``channels``, ``pad_fill``); ``cache``: ultralytics' image cache
+    (False | "ram" | "disk"). For the loader benchmark.
+    """
+    from ultralytics.cfg import get_cfg
+    from ultralytics.data.build import build_dataloader, build_yolo_dataset
+
+    cfg = get_cfg(overrides={"imgsz": int(imgsz), "cache": cache, "seed": int(seed), "mode": "train"})
+    if channel_aware:
+        ds = build_channel_aware_dataset(cfg, img_path, batch, data, mode="train", stride=32)
+    else:
+        ds = build_yolo_dataset(cfg, img_path, batch, data, mode="train", stride=32)
+    return build_dataloader(ds, batch, workers, shuffle=True, rank=-1, pin_memory=False, device="cpu")
