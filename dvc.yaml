@@ -267,6 +267,7 @@ stages:
       params:
         - train.imgsz
         - export
+        - ablation          # the run's variant (channels, mask; a variant's own export.parity_atol)
         - evaluate.conf
         - evaluate.iou
         - evaluate.max_det
@@ -295,8 +296,11 @@ stages:
       - evaluate.iou
       - export
     outs:
-      - ${export.latency_dir}:
-          cache: false  # small JSON files, committed: pipeline/report.py renders them
+      - ${export.latency_dir}/info:
+          cache: false  # strings and settings of each record (small, committed; report.py joins them)
+    metrics:
+      - ${export.latency_dir}/metrics:
+          cache: false  # numbers only, one file per variant and backend (`dvc metrics show`)
 
   track:  # ultralytics' ByteTrack / BoT-SORT (own GMC | our homography) on a variant's detections over the val sequences; HOTA/MOTA/IDF1 (TrackEval)
     matrix:

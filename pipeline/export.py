@@ -87,28 +87,41 @@ def match_detections(a: Any, b: Any, iou: float) -> int:
 
 def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
             ops: Sequence[tuple[float, float, int]], match_iou: float) -> dict[str, Any]:
-    """Raw-output differences and NMS agreement of two detectors on the same inputs."""
-    from pipeline.yolo.infer import non_max_suppression
+    """Raw-output differences and detection agreement of two detectors on the same inputs.
 
-    d_all = d_box = d_cls = 0.0
+    YOLO heads: the raw head output (boxes in input pixels, class scores) is compared anchor by anchor. RT-DETR's
+    decoder already selects its top-k queries by score, so near-equal scores may be ranked differently by the two
+    runtimes: there the raw difference is taken over the one-to-one matched detections of the first operating point
+    (same class, IoU >= ``match_iou``) instead of row by row.
+    """
+    from pipeline.scoring import greedy_match
+
+    d_box = d_cls = 0.0
     counts = {op: [0, 0, 0] for op in ops}
     for frame, mask in inputs:
-        x, info = ref.preprocess(frame, mask)
+        x, _ = ref.preprocess(frame, mask)
         ya, yb = ref.forward(x), other.forward(x)
         if ya.shape != yb.shape:
             raise ParityError(f"output shapes differ: {ref.backend} {ya.shape} vs {other.backend} {yb.shape}")
-        diff = np.abs(ya.astype(np.float64) - yb.astype(np.float64))
-        d_all, d_box, d_cls = max(d_all, diff.max()), max(d_box, diff[:, :4].max()), max(d_cls, diff[:, 4:].max())
+        (ba, sa), (bb, sb) = ref.parts(ya), other.parts(yb)
+        if ref.head == "yolo":
+            d_box = max(d_box, float(np.abs(ba.astype(np.float64) - bb).max()))
+            d_cls = max(d_cls, float(np.abs(sa.astype(np.float64) - sb).max()))
+        else:
+            da, db = ref.decode(ya, *ops[0]), other.decode(yb, *ops[0])
+            for i, j in greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes):
+                d_box = max(d_box, float(np.abs(da.boxes[i].astype(np.float64) - db.boxes[j]).max()))
+                d_cls = max(d_cls, abs(float(da.scores[i]) - float(db.scores[j])))
         for op in ops:
-            da, db = non_max_suppression(ya, *op), non_max_suppression(yb, *op)
+            da, db = ref.decode(ya, *op), other.decode(yb, *op)
             c = counts[op]
             c[0] += len(da)
             c[1] += len(db)
             c[2] += match_detections(da, db, match_iou)
     nms = [{"conf": op[0], "iou": op[1], "max_det": op[2], ref.backend: c[0], other.backend: c[1],
             "matched": c[2], "match": c[0] == c[1] == c[2]} for op, c in counts.items()]
-    return {"max_abs_diff": float(d_all), "max_abs_diff_boxes": float(d_box), "max_abs_diff_scores": float(d_cls),
-            "nms": nms, "detections_match": all(r["match"] for r in nms)}
+    return {"max_abs_diff": max(d_box, d_cls), "max_abs_diff_boxes": d_box, "max_abs_diff_scores": d_cls,
+            "nms": nms, "detections_match": all(r["match"] for r in nms), "head": ref.head}
 
 
 def ensure_input_name(path: Path, name: str = INPUT_NAME) -> dict[str, Any]:
@@ -172,8 +185,16 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     from pipeline.yolo.exporter import export_onnx, set_torch_threads
     from pipeline.yolo.infer import load_detector
 
-    v = run_spec(cfg, name).variant
+    spec = run_spec(cfg, name)
+    v = spec.variant
     e = cfg.export
+    unknown = set(v.get("export") or {}) - {"parity_atol"}
+    if unknown:
+        raise ConfigError(f"ablation.variants.{spec.variant_name}.export: unknown key(s) {sorted(unknown)}; "
+                          "only parity_atol can differ per variant")
+    atol = float((v.get("export") or {}).get("parity_atol", e.parity_atol))
+    atol_key = f"ablation.variants.{spec.variant_name}.export.parity_atol" if "parity_atol" in (v.get("export") or {}) \
+        else "export.parity_atol"
     weights = contracts.require_weights(cfg.train.out_dir, name)
     imgsz = int(cfg.train.imgsz)
     set_torch_threads(os.cpu_count() or 1)
@@ -204,8 +225,8 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
                (float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det))]
         par = compare(ref, ort_det, inputs, ops, float(e.parity_match_iou))
-        parity = {"frames": len(inputs), "source": str(folder), "atol": float(e.parity_atol), **par}
-        parity["within_atol"] = par["max_abs_diff"] <= float(e.parity_atol)
+        parity = {"frames": len(inputs), "source": str(folder), "atol": atol, **par}
+        parity["within_atol"] = par["max_abs_diff"] <= atol
         parity["passed"] = bool(parity["within_atol"] and par["detections_match"])
         log.info("%s: ONNX vs PyTorch on %d val images: max |diff| %.3g (boxes %.3g px, scores %.3g), "
                  "detections %s", name, len(inputs), par["max_abs_diff"], par["max_abs_diff_boxes"],
@@ -241,7 +262,7 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     if not parity["passed"]:
         raise ParityError(
             f"{name}: ONNX does not reproduce PyTorch: max |diff| {par['max_abs_diff']:.3g} "
-            f"(bound export.parity_atol={e.parity_atol}), detections match: {par['detections_match']} "
+            f"(bound {atol_key}={atol}), detections match: {par['detections_match']} "
             f"(details in {out / 'export.json'})"
         )
     log.info("%s: wrote %s (tensorrt: %s)", name, out, trt if isinstance(trt, str) else trt["path"])

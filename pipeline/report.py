@@ -288,6 +288,19 @@ def table_latency(latency: Sequence[Mapping[str, Any]]) -> str:
     return _table(header, rows)
 
 
+def recipes_line(cfg: Any) -> str:
+    """Which training recipe each Table I model got: train.* for all, plus a peer's own overrides."""
+    t = cfg.train
+    parts = [f"Training recipe: every run uses `train.*` ({t.epochs} epochs, batch {t.batch}, nbs {t.nbs}, optimizer "
+             f"{t.optimizer}, lr0 {t.lr0}, warm-up {t.warmup_epochs} epochs)"]
+    for name, v in cfg.ablation.variants.items():
+        own = dict(v.get("train") or {})
+        if own and name in paper.TABLE1:
+            parts.append(f"`{name}` ({paper.TABLE1[name].label}) its own recipe: "
+                         + ", ".join(f"{k} {val}" for k, val in own.items()))
+    return "; ".join(parts) + "."
+
+
 def state_line(cfg: Any) -> str:
     """How the motion state of the val boxes was decided (from the motion_state file)."""
     try:
@@ -370,7 +383,7 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "GFLOPs are counted at 640 x 640 with the real input channels and the MGA path "
         "(`pipeline.yolo.complexity`); FPS (ours) is the detector alone from the latency stage, on the backend "
         "and hardware named; the last column is the PyTorch inference time per image inside validation.",
-        "", table1(entries, latency), "",
+        "", table1(entries, latency), "", recipes_line(cfg), "",
         "## Table II: ablation of the components",
         "", header_line(ctx), "", table2(entries), "",
         "## Table III: channel-aware padding",
@@ -407,7 +420,7 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
     if latency:
         hws = ", ".join(sorted({_hardware(d) for d in latency}))
         parts += [f"> **This run**: dataset {ctx['dataset']}, profile `{ctx['profile']}`, measured on {hws} "
-                  "(files: `<export.latency_dir>/<variant>-<backend>.json`; a 3-channel variant's end to end has "
+                  "(files: `<export.latency_dir>/{metrics,info}/<variant>-<backend>.json`; a 3-channel variant's end to end has "
                   "no front end).  \n"
                   f"> **Paper**: {paper.LATENCY_HARDWARE}.", "", table_latency(latency), ""]
         for doc in latency:

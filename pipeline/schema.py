@@ -122,6 +122,7 @@ class VariantConf:
     pad: str = MISSING
     init: str = "default"  # optional in conf (see OPTIONAL)
     train: Dict[str, Any] = field(default_factory=dict)  # optional: ultralytics train args for this variant only
+    export: Dict[str, Any] = field(default_factory=dict)  # optional: export.* keys for this variant (parity_atol)
 
 
 @dataclass
@@ -221,7 +222,7 @@ CHOICES: dict[str, tuple[Any, ...]] = {
 }
 """Keys with a fixed set of values (``*`` = every item of a dict or list)."""
 
-OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.train")
+OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.train", "ablation.variants.*.export")
 """Keys that conf/ may leave out (the schema's default applies)."""
 
 GROUPS: tuple[str, ...] = ("data", "synth", "masks", "model", "train", "ablation", "evaluate", "export",

@@ -67,6 +67,7 @@ def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | Non
     spec = run_spec(cfg, name)
     v = OmegaConf.to_container(spec.variant, resolve=True)
     assert isinstance(v, dict)
+    v.pop("export", None)  # how a variant is exported does not define its training run
     try:
         pad_fill = contracts.pad_fill(int(v["channels"]), str(v["pad"]))
     except (KeyError, ValueError) as exc:

@@ -7,6 +7,7 @@
 #   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
 #   init:     (optional) default (PyTorch's) | identity (MGA's last bias set so that A = 0.02 on an all-zero mask)
 #   train:    (optional) overrides of train.* for this variant only (a peer's own recipe)
+#   export:   (optional) {parity_atol: float}: this variant's ONNX parity bound instead of export.parity_atol
 variants:             # (dict[str, variant]) name -> variant
   rgb:                  {arch: yolov8n, mask: dual,  channels: 3, fusion: none,   pad: channel_aware}  # (variant) Table I/II baseline
   short_mga:            {arch: yolov8n, mask: short, channels: 4, fusion: mga,    pad: channel_aware}  # (variant) Table II row 2

@@ -11,7 +11,7 @@ defaults:
 variants:             # (dict[str, variant]) name -> variant
   yolov8s:              {arch: yolov8s,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
   yolo11n:              {arch: yolo11n,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
-  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware, train: {optimizer: AdamW, lr0: 0.0001, weight_decay: 0.0001, warmup_epochs: 3.0, deterministic: false, amp: false}}  # (variant) Table I peer, its own recipe
+  rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware, train: {optimizer: AdamW, lr0: 0.0001, weight_decay: 0.0001, warmup_epochs: 3.0, deterministic: false, amp: false}, export: {parity_atol: 0.01}}  # (variant) Table I peer, its own recipe; parity bound 10x: 6 decoder layers of attention over 300 queries (measured 6e-3 px at 64 px, untrained)
 
 runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
   rgb:                    {variant: rgb, seed: 0}                     # (run) Table I/II baseline

@@ -117,6 +117,7 @@ class LetterboxInfo:
     new_shape: tuple[int, int]
     gain: float
     pad: tuple[int, int]
+    gain_xy: tuple[float, float] | None = None  # a stretched frame (RT-DETR's scale_fill): one gain per axis
 
     def to_frame(self, boxes: np.ndarray) -> np.ndarray:
         """Map xyxy boxes from canvas to frame pixel coordinates (clipped to the frame)."""
@@ -125,7 +126,9 @@ class LetterboxInfo:
             return b.reshape(0, 4)
         b[:, [0, 2]] -= self.pad[0]
         b[:, [1, 3]] -= self.pad[1]
-        b /= self.gain
+        gx, gy = self.gain_xy or (self.gain, self.gain)
+        b[:, [0, 2]] /= gx
+        b[:, [1, 3]] /= gy
         h, w = self.shape
         b[:, [0, 2]] = b[:, [0, 2]].clip(0, w)
         b[:, [1, 3]] = b[:, [1, 3]].clip(0, h)
@@ -137,6 +140,7 @@ def letterbox(
     new_shape: tuple[int, int],
     fill: tuple[int, ...] | None = None,
     interpolation: int | None = None,
+    scale_fill: bool = False,
 ) -> tuple[np.ndarray, LetterboxInfo]:
     """``image`` (H, W[, C]) uint8 letterboxed to ``new_shape`` (h, w) by :class:`ChannelAwareLetterBox`, and where
     it was placed.
@@ -158,15 +162,16 @@ def letterbox(
         raise ValueError(f"fill has {len(fill)} values for a {c}-channel image")
     if interpolation is None:
         interpolation = cv2.INTER_AREA if min(nh / h0, nw / w0) < 1 else cv2.INTER_LINEAR
-    lb = ChannelAwareLetterBox((nh, nw), auto=False, scale_fill=False, scaleup=True, center=True,
+    lb = ChannelAwareLetterBox((nh, nw), auto=False, scale_fill=scale_fill, scaleup=True, center=True,
                                interpolation=interpolation, fill=fill)
     labels = {"img": np.ascontiguousarray(image)}
     params = lb.get_params(labels)
     out = lb.apply_image(labels, params)["img"]
     if out.ndim == 2:
         out = out[:, :, None]
-    return np.ascontiguousarray(out), LetterboxInfo((h0, w0), (nh, nw), float(params["ratio"][0]),
-                                                   (int(params["left"]), int(params["top"])))
+    rx, ry = (float(r) for r in params["ratio"])
+    return np.ascontiguousarray(out), LetterboxInfo((h0, w0), (nh, nw), rx, (int(params["left"]), int(params["top"])),
+                                                   (rx, ry) if scale_fill else None)
 
 
 def xywh2xyxy(x: np.ndarray) -> np.ndarray:
@@ -268,11 +273,34 @@ class Detector:
     last_timings: dict[str, float] = field(default_factory=dict)
     mask_kind: str | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    head: str = "yolo"  # yolo: (1, 4 + nc, anchors), NMS needed | rtdetr: (1, queries, 6) top-k, normalised, no NMS
 
     # -- subclasses implement `forward`
     def forward(self, x: np.ndarray) -> np.ndarray:
-        """Raw head output (1, 4 + nc, N) float32 of a preprocessed input (1, C, h, w) float32."""
+        """Raw head output of a preprocessed input (1, C, h, w) float32: (1, 4 + nc, N) for a YOLO head, (1, k, 6)
+        ``[cx, cy, w, h, score, class]`` normalised for RT-DETR's decoder."""
         raise NotImplementedError
+
+    def decode(self, raw: np.ndarray, conf: float, iou: float, max_det: int) -> Detections:
+        """Detections on the model canvas: ultralytics' NMS rules for a YOLO head; RT-DETR's own top-k (score >
+        conf, at most max_det, no NMS, as its predictor does)."""
+        if self.head == "yolo":
+            return non_max_suppression(raw, conf, iou, max_det)
+        r = np.asarray(raw, np.float32).reshape(-1, 6)
+        h, w = self.imgsz
+        keep = r[:, 4] > conf
+        r = r[keep][np.argsort(-r[keep][:, 4], kind="stable")][:max_det]
+        boxes = xywh2xyxy(r[:, :4] * np.array([w, h, w, h], np.float32))
+        return Detections(boxes, r[:, 4].copy(), r[:, 5].astype(np.int64))
+
+    def parts(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(boxes in canvas pixels, scores) of a raw output, per anchor or query: what the parity check compares."""
+        if self.head == "yolo":
+            r = np.asarray(raw, np.float32)[0]
+            return r[:4].T, r[4:].T
+        r = np.asarray(raw, np.float32).reshape(-1, 6)
+        h, w = self.imgsz
+        return r[:, :4] * np.array([w, h, w, h], np.float32), r[:, 4:5]
 
     def check_mask(self, has_mask: bool) -> None:
         """Raise :class:`ChannelMismatchError` when a mask is (not) given to a 3- (4-)channel model."""
@@ -300,7 +328,8 @@ class Detector:
             img = np.dstack([frame, mask.reshape(frame.shape[:2])])  # B, G, R, M
         else:
             img = frame[:, :, ::-1]  # a 3-channel model was trained on RGB
-        canvas, info = letterbox(np.ascontiguousarray(img), self.imgsz)
+        # RT-DETR is trained and validated on frames stretched to the square (ultralytics' scale_fill)
+        canvas, info = letterbox(np.ascontiguousarray(img), self.imgsz, scale_fill=self.head == "rtdetr")
         x = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
         return np.ascontiguousarray(x), info
 
@@ -318,7 +347,7 @@ class Detector:
         t1 = time.perf_counter()
         raw = self.forward(x)
         t2 = time.perf_counter()
-        d = non_max_suppression(raw, conf, iou, max_det)
+        d = self.decode(raw, conf, iou, max_det)
         d = Detections(info.to_frame(d.boxes), d.scores, d.classes)
         t3 = time.perf_counter()
         self.last_timings = {"preprocess_ms": 1e3 * (t1 - t0), "detector_ms": 1e3 * (t2 - t1),
@@ -435,8 +464,11 @@ def _load_torch(path: Path, device: str, threads: int | None = None) -> TorchDet
     kind = _recorded_mask_kind(getattr(model, "yaml", {}).get("mask_kind"), path)
     import torch
 
+    from ultralytics.nn.tasks import RTDETRDetectionModel
+
+    head = "rtdetr" if isinstance(model, RTDETRDetectionModel) else "yolo"
     return TorchDetector(path, "torch", channels, imgsz, _names(getattr(model, "names", None), nc), device,
-                         mask_kind=kind, settings={"torch_threads": torch.get_num_threads()}, model=model)
+                         mask_kind=kind, settings={"torch_threads": torch.get_num_threads()}, model=model, head=head)
 
 
 def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = False) -> OnnxDetector:
@@ -468,11 +500,14 @@ def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = Fa
     else:
         imgsz = _imgsz(meta.get("imgsz", 640))
     out_shape = sess.get_outputs()[0].shape
-    nc = out_shape[1] - 4 if len(out_shape) == 3 and isinstance(out_shape[1], int) else None
+    # RT-DETR's decoder exports (1, queries, 6): [cx, cy, w, h, score, class]; a YOLO head (1, 4 + nc, anchors)
+    head = "rtdetr" if len(out_shape) == 3 and out_shape[-1] == 6 and "RTDETR" in str(meta.get("head", "RTDETR")) \
+        and out_shape[1] != 6 else "yolo"
+    nc = out_shape[1] - 4 if head == "yolo" and len(out_shape) == 3 and isinstance(out_shape[1], int) else None
     dev = device if sess.get_providers()[0].startswith("CUDA") else "cpu"
     return OnnxDetector(path, "onnxruntime", int(channels), imgsz, _names(meta.get("names"), nc), dev,
                         mask_kind=_recorded_mask_kind(meta.get("mask_kind"), path), settings=settings,
-                        session=sess, input_name=inp.name)
+                        session=sess, input_name=inp.name, head=head)
 
 
 def tensorrt_available() -> tuple[bool, str]:
@@ -508,10 +543,13 @@ def _load_engine(path: Path, device: str) -> TensorRTDetector:
         raise WeightsError(f"{path}: TensorRT cannot load it ({type(exc).__name__}: {exc}); an engine only runs "
                            "on the TensorRT version and GPU it was built for") from exc
     shape = tuple(eng.bindings["images"].shape)
-    nc = None
+    nc, head = None, "yolo"
     for name in eng.output_names:
         s = eng.bindings[name].shape
-        nc = s[1] - 4 if len(s) == 3 else nc
+        if len(s) == 3 and s[-1] == 6 and s[1] != 6:  # RT-DETR's decoder: (1, queries, 6)
+            head = "rtdetr"
+        else:
+            nc = s[1] - 4 if len(s) == 3 else nc
     names = getattr(eng, "names", None) or None
     sibling = path.with_suffix(".onnx")
     sib_meta: dict[str, str] = {}
@@ -525,7 +563,7 @@ def _load_engine(path: Path, device: str) -> TensorRTDetector:
     names = names or sib_meta.get("names")
     return TensorRTDetector(path, "tensorrt", int(shape[1]), (int(shape[2]), int(shape[3])), _names(names, nc),
                             str(dev), mask_kind=_recorded_mask_kind(sib_meta.get("mask_kind"), sibling),
-                            engine=eng)
+                            engine=eng, head=head)
 
 
 def load_detector(
