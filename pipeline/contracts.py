@@ -522,6 +522,43 @@ def detections_path(metrics_dir: str | Path, run: str) -> Path:
     return Path(metrics_dir) / "detections" / f"{run}.json"
 
 
+def latency_metrics_path(latency_dir: str | Path, variant: str, backend: str) -> Path:
+    """Numbers only (a DVC metric): ``<latency_dir>/metrics/<variant>-<backend>.json`` (the latency stage)."""
+    return Path(latency_dir) / "metrics" / f"{variant}-{backend}.json"
+
+
+def latency_info_path(latency_dir: str | Path, variant: str, backend: str) -> Path:
+    """The strings and settings of a latency record (not a metric): ``<latency_dir>/info/<variant>-<backend>.json``."""
+    return Path(latency_dir) / "info" / f"{variant}-{backend}.json"
+
+
+LATENCY_INFO_KEYS = ("schema", "variant", "backend", "device", "imgsz", "weights", "profile", "frame_size",
+                     "sequences", "hardware", "hardware_label", "versions")
+"""The keys of a latency record that are not numbers to compare across experiments (see :func:`split_latency`)."""
+
+
+def split_latency(record: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(numbers, info) of a latency record: ``dvc metrics show`` lists only numbers; ``meets_goal`` (a verdict) and
+    the baseline's name go to the info file. :func:`join_latency` is the inverse."""
+    numbers = {k: v for k, v in record.items() if k not in LATENCY_INFO_KEYS}
+    info = {k: record[k] for k in LATENCY_INFO_KEYS if k in record}
+    ov = numbers.pop("mga_overhead", None)
+    if ov:
+        numbers["mga_overhead"] = {k: v for k, v in ov.items() if k not in ("baseline", "meets_goal")}
+        info["mga_overhead"] = {"baseline": ov.get("baseline"), "meets_goal": ov.get("meets_goal")}
+    return numbers, info
+
+
+def join_latency(numbers: Mapping[str, Any], info: Mapping[str, Any]) -> dict[str, Any]:
+    """One latency record from its two files (the record :mod:`pipeline.latency` measured)."""
+    out = {**info, **numbers}
+    if numbers.get("mga_overhead") or info.get("mga_overhead"):
+        out["mga_overhead"] = {**(info.get("mga_overhead") or {}), **(numbers.get("mga_overhead") or {})}
+    else:
+        out["mga_overhead"] = None
+    return out
+
+
 def read_json(path: str | Path, hint: str) -> Any:
     """A JSON file written by another stage (DataError naming the file and ``hint`` when missing or bad)."""
     path = Path(path)

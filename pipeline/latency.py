@@ -17,8 +17,12 @@ detectors' inputs. Then one pass per backend: on every frame each variant's dete
 order that alternates every frame, so that ``rgb`` and ``dual_mga`` see the same machine state (and no other
 runtime's idle threads compete with them). ``end_to_end_ms`` of a frame is the sum of its measured stages.
 
-Output ``<export.latency_dir>/<variant>-<backend>.json`` (backend: ``torch`` | ``onnxruntime`` | ``tensorrt``), one
-flat record each; every ``*_ms`` value is ``{"median", "p95", "mean"}`` in milliseconds over the timed frames::
+Output, per variant and backend (``torch`` | ``onnxruntime`` | ``tensorrt``), one record split in two files
+(:func:`pipeline.contracts.split_latency`): the numbers in ``<export.latency_dir>/metrics/<variant>-<backend>.json``
+(a DVC metric: ``dvc metrics show`` lists only numbers), the strings and settings (schema, variant, backend, device,
+imgsz, weights, profile, frame_size, sequences, hardware, versions, the overhead's baseline and verdict) in
+``<export.latency_dir>/info/<variant>-<backend>.json``. Joined, the record is; every ``*_ms`` value is
+``{"median", "p95", "mean"}`` in milliseconds over the timed frames::
 
     {"schema": 1, "variant": "dual_mga", "backend": "onnxruntime", "device": "cpu", "channels": 4,
      "imgsz": [h, w], "weights": "models/export/dual_mga/model.onnx", "profile": "smoke",
@@ -247,7 +251,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
 
 
 def run(cfg: DictConfig) -> list[dict[str, Any]]:
-    """Measure and write ``<latency_dir>/<variant>-<backend>.json``."""
+    """Measure and write ``<latency_dir>/{metrics,info}/<variant>-<backend>.json``."""
     try:
         load1 = os.getloadavg()[0]
     except OSError:
@@ -258,8 +262,10 @@ def run(cfg: DictConfig) -> list[dict[str, Any]]:
     records = measure(cfg)
     out = Path(cfg.export.latency_dir)
     for r in records:
-        path = out / f"{r['variant']}-{r['backend']}.json"
-        atomic_write_json(path, r)
+        numbers, info = contracts.split_latency(r)
+        path = contracts.latency_metrics_path(out, r["variant"], r["backend"])
+        atomic_write_json(contracts.latency_info_path(out, r["variant"], r["backend"]), info)
+        atomic_write_json(path, numbers)
         o = r["mga_overhead"]
         log.info("%s: detector %.2f ms (median), end to end %.2f ms = %.1f FPS, ORB front end %.2f ms, SIFT %.2f ms%s",
                  path, r["detector_ms"]["median"], r["end_to_end_ms"]["median"], r["fps"]["median"],

@@ -111,16 +111,20 @@ def num(v: Any) -> float | None:
 
 
 def load_latency(latency_dir: str | Path) -> list[dict[str, Any]]:
-    """Every ``<variant>-<backend>.json`` of the latency stage (empty when it has not run), sorted by name."""
-    d = Path(latency_dir)
+    """Every latency record (``metrics/`` joined with ``info/``, see :func:`pipeline.contracts.join_latency`) of the
+    latency stage; empty when it has not run; sorted by file name."""
+    d = Path(latency_dir) / "metrics"
     out = []
     for f in sorted(d.glob("*.json")) if d.is_dir() else []:
         try:
-            doc = json.loads(f.read_text())
+            numbers = json.loads(f.read_text())
+            info_file = Path(latency_dir) / "info" / f.name
+            info = json.loads(info_file.read_text()) if info_file.is_file() else {}
         except (OSError, json.JSONDecodeError) as exc:
             log.warning("%s: unreadable latency file (%s); skipped", f, exc)
             continue
-        if isinstance(doc, dict):
+        if isinstance(numbers, dict) and isinstance(info, dict):
+            doc = contracts.join_latency(numbers, info)
             stem = f.stem
             doc.setdefault("variant", stem.split("-", 1)[0])
             doc.setdefault("backend", stem.split("-", 1)[1] if "-" in stem else "?")

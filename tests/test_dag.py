@@ -81,7 +81,7 @@ def test_smoke_dag_end_to_end(tmp_path):
             assert "map50" in json.loads((repo / "reports/metrics/online" / v / f"{mode}.json").read_text())
     for v in params["export"]["variants"]:
         assert (repo / params["export"]["out_dir"] / v / "model.onnx").is_file()
-        assert list((repo / "reports/latency").glob(f"{v}-*.json")), v
+        assert list((repo / "reports/latency/metrics").glob(f"{v}-*.json")), v
     for v in params["track"]["variants"]:
         for t in params["track"]["trackers"]:
             m = json.loads((repo / "reports/metrics" / f"track_{v}_{t}.json").read_text())
@@ -97,6 +97,21 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert len(figures) >= 4
     for fig in figures:
         assert cv2.imread(str(fig)) is not None, fig
+    # `dvc metrics show` lists only numbers (strings live in the info files), and every metric file of the DAG.
+    shown = json.loads(subprocess.run(["dvc", "metrics", "show", "--json"], cwd=repo, capture_output=True,
+                                      text=True, timeout=120, check=True).stdout)
+    files = next(iter(shown.values()))["data"]
+    assert any(f.startswith("reports/latency/metrics") for f in files) and "reports/metrics/summary.json" in files
+
+    def leaves(d):
+        if isinstance(d, (dict, list)):
+            return [x for v in (d.values() if isinstance(d, dict) else d) for x in leaves(v)]
+        return [d]
+
+    for f, doc in files.items():  # null (std of one seed) and lists (seeds, ci95) are numbers or nothing to DVC
+        bad = [v for v in leaves(doc.get("data", {}))
+               if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool))]
+        assert not bad and "error" not in doc, (f, bad[:5], doc.get("error"))
     # Everything is cached: a second repro has nothing to do.
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "changed" not in status, status

@@ -7,6 +7,13 @@ from pathlib import Path
 import pytest
 
 from export_helpers import exported_env
+from pipeline.results import load_latency
+
+
+def _only_numbers(doc) -> bool:
+    if isinstance(doc, dict):
+        return all(_only_numbers(v) for v in doc.values())
+    return isinstance(doc, (int, float)) and not isinstance(doc, bool)
 
 
 @pytest.fixture(scope="module")
@@ -20,10 +27,13 @@ def records(tmp_path_factory):
 def test_latency_files_and_schema(records) -> None:
     cfg, recs = records
     out = Path(cfg.export.latency_dir)
-    assert sorted(p.name for p in out.iterdir()) == [
-        "dual_mga-onnxruntime.json", "dual_mga-torch.json", "rgb-onnxruntime.json", "rgb-torch.json"]
-    for p in out.iterdir():
-        r = json.loads(p.read_text())
+    names = ["dual_mga-onnxruntime.json", "dual_mga-torch.json", "rgb-onnxruntime.json", "rgb-torch.json"]
+    assert sorted(p.name for p in (out / "metrics").iterdir()) == names
+    assert sorted(p.name for p in (out / "info").iterdir()) == names
+    by_file = {r["_file"]: r for r in load_latency(out)}
+    for p in (out / "metrics").iterdir():
+        assert _only_numbers(json.loads(p.read_text())), p  # what `dvc metrics show` lists
+        r = by_file[p.name]
         assert r["schema"] == 2 and r["frames"] == cfg.export.latency_frames
         for k in ("frontend_orb_ms", "frontend_sift_ms", "preprocess_ms", "detector_ms", "postprocess_ms",
                   "end_to_end_ms"):
@@ -35,7 +45,9 @@ def test_latency_files_and_schema(records) -> None:
 
 
 def test_end_to_end_and_mga_overhead(records) -> None:
-    _, recs = records
+    cfg, recs = records
+    assert [r for r in load_latency(cfg.export.latency_dir) if r.pop("_file")] == sorted(
+        recs, key=lambda r: (r["variant"], r["backend"]))  # the two files join back into the measured record
     by = {(r["variant"], r["backend"]): r for r in recs}
     for backend in ("torch", "onnxruntime"):
         rgb, mga = by[("rgb", backend)], by[("dual_mga", backend)]

@@ -113,16 +113,21 @@ def test_report_with_nothing_evaluated_still_writes_everything(tmp_path, smoke_c
 def test_latency_table_uses_the_latency_files(tmp_path, smoke_cfg):
     cfg = smoke_cfg
     write_metrics(cfg, {"dual_mga": fake_metrics("dual_mga", 0.5), "rgb": fake_metrics("rgb", 0.3)})
+    from pipeline import contracts
+
     lat = Path(cfg.export.latency_dir)
-    lat.mkdir(parents=True)
+    (lat / "metrics").mkdir(parents=True)
+    (lat / "info").mkdir(parents=True)
     ms = lambda x: {"median": x - 1, "p95": x + 5, "mean": x}  # noqa: E731  (pipeline.latency's format)
-    (lat / "dual_mga-onnxruntime.json").write_text(json.dumps({
+    numbers, info = contracts.split_latency({
         "schema": 1, "variant": "dual_mga", "backend": "onnxruntime", "hardware_label": "Test CPU",
         "hardware": {"cpu": "Test CPU"}, "detector_ms": ms(20.0), "frontend_orb_ms": ms(10.0),
         "frontend_sift_ms": ms(100.0), "end_to_end_ms": ms(31.25), "fps": {"median": 33.0, "mean": 32.5},
-        "mga_overhead": {"baseline": "rgb", "detector_ratio": 1.04, "end_to_end_ratio": 1.5}}))
-    (lat / "dual_mga-torch.json").write_text(json.dumps({"detector_ms": 40.0}))
-    (lat / "broken.json").write_text("{not json")
+        "mga_overhead": {"baseline": "rgb", "detector_ratio": 1.04, "end_to_end_ratio": 1.5}})
+    (lat / "metrics" / "dual_mga-onnxruntime.json").write_text(json.dumps(numbers))
+    (lat / "info" / "dual_mga-onnxruntime.json").write_text(json.dumps(info))
+    (lat / "metrics" / "dual_mga-torch.json").write_text(json.dumps({"detector_ms": 40.0}))  # no info file
+    (lat / "metrics" / "broken.json").write_text("{not json")
     out = tmp_path / "reports"
     run(cfg, out_dir=out)
     md = (out / "tables.md").read_text()
