@@ -290,3 +290,52 @@ def test_cli(tiny, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     assert main(["--params", str(params), "--variant", "rgb", "train.lr0=0.003"]) == 0
     assert OmegaConf.load(Path(cfg.train.out_dir) / "rgb" / "variant.yaml").train.lr0 == 0.003
     assert main(["--params", str(params), "--variant", "nope"]) == 2
+
+
+def test_trainer_survives_the_ddp_relaunch(tiny, tmp_path: Path, monkeypatch):
+    """ultralytics' multi-GPU launch: the run dir keeps pipeline.train's records, and ultralytics' own generated
+    worker script (run here in a subprocess, with `trainer.train()` swapped for a print) rebuilds our trainer with the
+    variant, from the pickled class, args and callbacks alone (the worker sees no variant= argument)."""
+    import json
+    import subprocess
+    import sys
+
+    import ultralytics.engine.trainer as engine
+    import ultralytics.utils.dist as dist
+
+    from pipeline.train import write_data_yaml
+    from pipeline.yolo.trainer import VARIANT_FILE, MotionTrainer
+
+    cfg, packed = tiny
+    variant = dict(cfg.ablation.variants.dual_mga)
+    run_dir = tmp_path / "models" / "dual_mga"
+    run_dir.mkdir(parents=True)
+    data_yaml = write_data_yaml(run_dir, packed / "dual", 4, [114, 114, 114, 0])
+    (run_dir / VARIANT_FILE).write_text("variant: {}\n")  # what pipeline.train writes before training
+    trainer = MotionTrainer(overrides={"model": "yolov8n.yaml", "data": str(data_yaml), "project": str(run_dir.parent),
+                                       "name": "dual_mga", "exist_ok": True, "epochs": 1, "imgsz": 64, "device": "cpu",
+                                       "plots": False}, variant=variant, mga_hidden=8)
+    trainer.ddp, trainer.world_size = True, 2  # what `device=0,1` gives on a 2-GPU machine
+    monkeypatch.setattr(dist, "USER_CONFIG_DIR", tmp_path / "ultralytics_cfg")
+    (tmp_path / "ultralytics_cfg").mkdir()
+    seen = {}
+    real_run = subprocess.run
+
+    def launch(cmd, check):  # instead of torch.distributed.run: ultralytics' generated file, one "worker"
+        assert cmd[cmd.index("--nproc_per_node") + 1] == "2"
+        src = Path(cmd[-1]).read_text()
+        assert "trainer.train()" in src
+        worker = tmp_path / "worker.py"
+        worker.write_text(src.replace("trainer.train()", "import json; print(json.dumps([trainer.variant, "
+                                      "trainer.mga_hidden, str(trainer.save_dir)]))"))
+        out = real_run([sys.executable, str(worker)], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-3000:]
+        seen["worker"] = json.loads(out.stdout.strip().splitlines()[-1])
+        seen["records_during_launch"] = sorted(p.name for p in run_dir.iterdir())
+
+    monkeypatch.setattr(engine.subprocess, "run", launch)
+    trainer.train()
+    assert seen["worker"][0] == variant and seen["worker"][1] == 8
+    assert Path(seen["worker"][2]).resolve() == run_dir.resolve()
+    assert {"data.yaml", VARIANT_FILE} <= set(seen["records_during_launch"])  # not deleted by the launch
+    assert trainer.resume is False

@@ -3,8 +3,12 @@
 Ultralytics builds trainers as ``Trainer(overrides=dict)`` and validates every key of that dict against its own config
 schema, so the ablation variant cannot travel as an override. It is a constructor argument stored on the trainer
 (``variant=``), and because a resumed run rebuilds its args from ``last.pt`` (``train_args``), the variant is also
-read back from ``<run dir>/variant.yaml`` (written by :mod:`pipeline.train`) when the caller does not pass it. The
-training loop itself is ultralytics' own (no copy, no monkeypatching).
+read back from ``<run dir>/variant.yaml`` (written by :mod:`pipeline.train`) when the caller does not pass it.
+
+Multi-GPU (DDP): ultralytics deletes the run directory, pickles the trainer's class, args, model and callbacks, and
+each worker rebuilds the trainer as ``cls(cfg, overrides=args, _callbacks=callbacks)``. The variant therefore also
+rides along as a (no-op) callback, :class:`VariantRecord`, the one piece of trainer state ultralytics ships to its
+workers. The training loop itself is ultralytics' own (no copy, no monkeypatching).
 """
 from __future__ import annotations
 
@@ -61,6 +65,22 @@ def read_run_record(run_dir: str | Path) -> dict[str, Any] | None:
     return rec if isinstance(rec, dict) else None
 
 
+class VariantRecord:
+    """A no-op ``on_pretrain_routine_start`` callback that carries the variant to ultralytics' DDP workers."""
+
+    EVENT = "on_pretrain_routine_start"
+
+    def __init__(self, variant: Mapping[str, Any], mga_hidden: int) -> None:
+        self.variant, self.mga_hidden = dict(variant), int(mga_hidden)
+
+    def __call__(self, trainer: Any) -> None:  # the callback does nothing: it is a carrier
+        return None
+
+    @classmethod
+    def find(cls, callbacks: Mapping[str, Sequence[Any]] | None) -> VariantRecord | None:
+        return next((c for c in (callbacks or {}).get(cls.EVENT, []) if isinstance(c, cls)), None)
+
+
 class _VariantModelMixin:
     """Shared by the YOLO and RT-DETR trainers: the model comes from ``pipeline.yolo.model.build_model(variant)``."""
 
@@ -88,7 +108,12 @@ class _VariantModelMixin:
             torch.set_num_threads(int(cpu_threads) or os.cpu_count() or 1)
 
     def _init_variant(self, variant: Mapping[str, Any] | None, mga_hidden: int | None) -> None:
-        """Use the given variant, else the one recorded in the run directory (the resume path)."""
+        """Use the given variant, else the one a DDP launch shipped (:class:`VariantRecord`), else the one recorded
+        in the run directory (the resume path)."""
+        carried = VariantRecord.find(self.callbacks)
+        if variant is None and carried is not None:
+            variant = carried.variant
+            mga_hidden = carried.mga_hidden if mga_hidden is None else mga_hidden
         record = read_run_record(self.save_dir) if variant is None or mga_hidden is None else None
         if variant is None:
             if not record or "variant" not in record:
@@ -100,11 +125,27 @@ class _VariantModelMixin:
             mga_hidden = int(((record or {}).get("model") or {}).get("mga_hidden", DEFAULT_MGA_HIDDEN))
         self.variant = dict(variant)
         self.mga_hidden = int(mga_hidden)
+        if carried is None:
+            self.add_callback(VariantRecord.EVENT, VariantRecord(self.variant, self.mga_hidden))
         want = int(self.variant.get("channels", 3))
         if int(self.data["channels"]) != want:  # e.g. an MGA variant pointed at a 3-channel dataset yaml
             raise ValueError(
                 f"dataset {self.args.data} has channels={self.data['channels']} but variant {self.variant} needs {want}"
             )
+
+    def train(self) -> Any:
+        """ultralytics' train. On a multi-GPU (DDP) launch it deletes the run directory unless resuming
+        (``generate_ddp_command``), and with it the records :mod:`pipeline.train` wrote there (``variant.yaml``,
+        ``data.yaml``, which the workers and the later stages read); pipeline.train has already cleared a stale run,
+        so the launch is told it resumes. Only ``generate_ddp_command`` reads ``self.resume`` in the launching
+        process; the workers get ``args.resume`` (unchanged) and train from scratch."""
+        if not (self.ddp and not self.resume):
+            return super().train()
+        self.resume = True
+        try:
+            return super().train()
+        finally:
+            self.resume = False
 
     optimizer_steps: int = 0
 
