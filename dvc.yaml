@@ -136,23 +136,36 @@ stages:
         - ${data.packed_dir}/short
         - ${data.packed_dir}/long
         - ${data.packed_dir}/dual
-      params:
+      params:  # train.* that define the run; not device / cpu_threads (where it runs: a queued job on GPU k is
+        # restored by `dvc repro` from DVC's run cache, see the README)
         - model
-        - train
+        - train.epochs
+        - train.batch
+        - train.nbs
+        - train.imgsz
+        - train.optimizer
+        - train.lr0
+        - train.warmup_epochs
+        - train.workers
+        - train.close_mosaic
+        - train.mosaic
+        - train.hsv_h
+        - train.hsv_s
+        - train.hsv_v
+        - train.fliplr
+        - train.patience
+        - train.plots
+        - train.out_dir
         - ablation.runs.${key}
         - ablation.variants.${item.variant}
-      outs:  # persist: an interrupted run resumes from last.pt (DVC would delete its outputs first otherwise)
-        - ${train.out_dir}/${key}/weights:
-            persist: true
-        - ${train.out_dir}/${key}/data.yaml:
-            persist: true
-        - ${train.out_dir}/${key}/variant.yaml:
-            persist: true
-        - ${train.out_dir}/${key}/args.yaml:
-            persist: true
+      outs:  # not persist (DVC's run cache skips persistent outputs); an interrupted run resumes from its copy in
+        # <train.out_dir>/.resume/<run> (pipeline/train.py)
+        - ${train.out_dir}/${key}/weights
+        - ${train.out_dir}/${key}/data.yaml
+        - ${train.out_dir}/${key}/variant.yaml
+        - ${train.out_dir}/${key}/args.yaml
       plots:  # the training curves: `dvc plots show` (optimizer_steps is a column too)
         - ${train.out_dir}/${key}/results.csv:
-            persist: true
             x: epoch
             y: metrics/mAP50(B)
             title: val mAP50 per epoch

@@ -14,10 +14,13 @@ Schedule: ``train.nbs`` is ultralytics' nominal batch: gradients are accumulated
 before each optimiser step. ``train.cpu_threads`` sets torch's intra-op threads for CPU training after ultralytics'
 device selection (which leaves one core free: ``cpu_count - 1``).
 
-Resume: when ``weights/last.pt`` is from an unfinished run whose ``variant.yaml`` equals the current one, training
-continues from it (ultralytics ``resume``); when the configuration changed, the run starts over (logged). A finished
-run with an unchanged configuration is kept as is (DVC decides whether the stage runs at all). For resume to work under
-``dvc repro`` the run directory must be a ``persist: true`` output, else DVC deletes it before the stage starts.
+Resume: after every epoch the run's files (``last.pt``, ``results.csv``, ``args.yaml``, ``variant.yaml``) are copied
+to ``<train.out_dir>/.resume/<run>/`` (not a DVC output: ``dvc repro`` deletes a stage's outputs before it runs it,
+and DVC's run cache, which lets a repro restore a run that a queued experiment trained, only works for outputs that
+are not ``persist``). When ``weights/last.pt`` (in the run directory, or else in that copy) is from an unfinished run
+whose ``variant.yaml`` equals the current one, training continues from it (ultralytics ``resume``); when the
+configuration changed, the run starts over (logged). A finished run with an unchanged configuration is kept as is
+(DVC decides whether the stage runs at all). The copy is removed when the run finishes.
 """
 from __future__ import annotations
 
@@ -113,6 +116,39 @@ def _clear_run(run_dir: Path) -> None:
         shutil.rmtree(run_dir)
 
 
+RESUME_FILES = ("weights/last.pt", "results.csv", "args.yaml", "variant.yaml")  # variant.yaml: trainer.VARIANT_FILE
+
+
+def resume_dir(run_dir: Path) -> Path:
+    """``<train.out_dir>/.resume/<run>``: the copy of an unfinished run that survives DVC deleting the outputs."""
+    return run_dir.parent / ".resume" / run_dir.name
+
+
+def snapshot_run(run_dir: Path) -> None:
+    """Copy the resumable files of ``run_dir`` to :func:`resume_dir` (each through a temp file: a kill mid-copy
+    leaves the previous copy)."""
+    snap = resume_dir(run_dir)
+    for rel in RESUME_FILES:
+        src = run_dir / rel
+        if src.is_file():
+            dst = snap / rel
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            tmp = dst.with_name(f".{dst.name}.tmp")
+            shutil.copy2(src, tmp)
+            os.replace(tmp, dst)
+
+
+def restore_run(run_dir: Path) -> bool:
+    """Put the snapshot back when the run directory has no ``last.pt`` (DVC deleted it); True when it did."""
+    snap = resume_dir(run_dir)
+    if (run_dir / "weights" / "last.pt").is_file() or not (snap / "weights" / "last.pt").is_file():
+        return False
+    _clear_run(run_dir)
+    shutil.copytree(snap, run_dir)
+    log.info("%s: restored the interrupted run from %s", run_dir.name, snap)
+    return True
+
+
 def train(
     cfg: DictConfig,
     run: str,
@@ -149,6 +185,7 @@ def train(
         raise ConfigError(f"ablation.variants.{record['variant_name']}: {exc}") from exc
 
     run_dir = contracts.run_dir(cfg.train.out_dir, name).resolve()
+    restore_run(run_dir)
     last = run_dir / "weights" / "last.pt"
     resume = False
     if last.is_file():
@@ -164,6 +201,7 @@ def train(
             resume = True
     if not resume:
         _clear_run(run_dir)
+        shutil.rmtree(resume_dir(run_dir), ignore_errors=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     data_yaml = write_data_yaml(run_dir, packed, int(v["channels"]), record["pad_fill"])
     atomic_write_text(run_dir / VARIANT_FILE, OmegaConf.to_yaml(OmegaConf.create(record)))
@@ -193,6 +231,8 @@ def train(
     cls = trainer_class(v)
     trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]),
                   cpu_threads=int(t.get("cpu_threads", 0)))
+    # ultralytics saves (and calls on_model_save) on rank 0 only
+    trainer.add_callback("on_model_save", lambda tr: snapshot_run(Path(tr.save_dir)))
     for event, fns in (callbacks or {}).items():
         for fn in fns:
             trainer.add_callback(event, fn)
@@ -200,6 +240,7 @@ def train(
         raise RuntimeError(f"ultralytics chose run dir {trainer.save_dir}, expected {run_dir}")
     log.info("%s: training %s (%s) on %s for %s epochs", name, model_yaml, v, data_yaml, t["epochs"])
     trainer.train()
+    shutil.rmtree(resume_dir(run_dir), ignore_errors=True)  # finished: nothing left to resume
     return run_dir
 
 

@@ -108,3 +108,16 @@ def test_dvc_deps_are_the_modules_each_stage_imports():
         if want != have:
             problems.append(f"{name}: missing {sorted(want - have)}, not imported {sorted(have - want)}")
     assert not problems, "\n".join(problems)
+
+
+def test_train_stage_lists_every_train_key_but_where_it_runs():
+    """train@<run> lists train.* key by key (so that a queued job's `train.device` leaves the stage's run-cache key
+    alone): every key of the schema but device and cpu_threads, and a new key cannot be forgotten."""
+    from dataclasses import fields
+
+    from pipeline.schema import TrainConf
+
+    params = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]["train"]["do"]["params"]
+    listed = {p.split(".", 1)[1] for p in params if isinstance(p, str) and p.startswith("train.")}
+    assert "train" not in params
+    assert listed == {f.name for f in fields(TrainConf)} - {"device", "cpu_threads"}

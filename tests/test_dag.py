@@ -9,33 +9,14 @@ import json
 import shutil
 import subprocess
 import sys
-from pathlib import Path
+
+import pytest
 
 
 from pipeline.compose import compose_params
 
 from conftest import REPO
-
-
-def _sh(args: list[str], cwd: Path, timeout: int = 900) -> str:
-    proc = subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, f"{' '.join(args)} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-6000:]}"
-    return proc.stdout + proc.stderr
-
-
-def _copy_repo(dest: Path) -> Path:
-    """Copy the working tree as git sees it (tracked + untracked-not-ignored) into a fresh git repo."""
-    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-                           capture_output=True, check=True).stdout.decode().split("\0")
-    for rel in filter(None, files):
-        src = REPO / rel
-        if src.is_file():
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / rel)
-    _sh(["git", "init", "-q"], dest)
-    _sh(["git", "-c", "user.email=ci@example.com", "-c", "user.name=ci", "add", "-A"], dest)
-    _sh(["git", "-c", "user.email=ci@example.com", "-c", "user.name=ci", "commit", "-qm", "copy"], dest)
-    return dest
+from repo_helpers import copy_repo as _copy_repo, sh as _sh
 
 
 def test_dvc_exp_run_composes_like_pipeline_compose(tmp_path):
@@ -53,6 +34,7 @@ def test_dvc_exp_run_composes_like_pipeline_compose(tmp_path):
     assert (repo / "params.yaml").read_text() == compose_params(["experiment=smoke"])
 
 
+@pytest.mark.timeout(1800)  # a whole DAG in a copy: minutes on 2 cores, more on a busy machine
 def test_smoke_dag_end_to_end(tmp_path):
     repo = _copy_repo(tmp_path / "repo")
     _sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke"], repo)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import math
+import shutil
 from pathlib import Path
 
 import cv2
@@ -166,6 +167,14 @@ def test_interrupted_run_resumes(tiny):
     assert bare.variant == dict(cfg.ablation.variants.dual_mga) and bare.mga_hidden == cfg.model.mga_hidden
     assert bare.resume and Path(bare.save_dir) == run
 
+    # `dvc repro` deletes a stage's outputs before it runs it: the run resumes from its copy in .resume/
+    from pipeline.train import resume_dir
+
+    assert (resume_dir(run) / "weights" / "last.pt").is_file()
+    for out in ("weights", "data.yaml", "variant.yaml", "args.yaml", "results.csv"):
+        p = run / out
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
     seen = {}
 
     def after_close(trainer) -> None:
@@ -180,6 +189,7 @@ def test_interrupted_run_resumes(tiny):
     assert seen["pre"][-1][0] == "ChannelAwareRandomPerspective" and seen["pre"][-1][2] == fill
     assert [int(r["epoch"]) for r in _results(run)] == [1, 2]
     assert checkpoint_state(run / "weights" / "last.pt") == "finished"
+    assert not resume_dir(run).exists()  # finished: the copy is gone
 
 
 def test_missing_packed_data_and_bad_variant(tiny, tmp_path: Path):
