@@ -61,6 +61,8 @@ masks:
     orb_levels: 1
     window: 5
     long_mode: cascade
+    refine_radius_px: 8.0
+    refine_reproj_px: 0.5
 model:
   mga_hidden: 16
 train:

@@ -4,7 +4,9 @@ Every user of a front end builds it here (the masks stage, online_masks, latency
 so offline and online masks are computed from the same Algorithm 1 parameters and the same seed rule.
 
 - offline: ``masks.features`` / ``masks.max_features`` (SIFT, independent matching per interval);
-- online: ``masks.online.features`` / ``max_features`` / ``orb_levels`` / ``window`` / ``long_mode`` (ORB cascade).
+- online: ``masks.online.features`` / ``max_features`` / ``orb_levels`` / ``window`` / ``long_mode`` /
+  ``refine_radius_px`` / ``refine_reproj_px`` (ORB, one detection per frame; H(t, t-long) by cascade, direct match
+  or refined cascade: :mod:`pipeline.motion.cascade`).
 """
 from __future__ import annotations
 
@@ -44,7 +46,8 @@ def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) ->
     else:
         o = m.online
         specific = dict(features=str(o.features), max_features=int(o.max_features), orb_levels=int(o.orb_levels),
-                        window=int(o.window), long_mode=str(o.long_mode))
+                        window=int(o.window), long_mode=str(o.long_mode),
+                        refine_radius_px=float(o.refine_radius_px), refine_reproj_px=float(o.refine_reproj_px))
     try:
         return FrontEndParams(**{**common, **specific, **overrides})
     except ValueError as exc:

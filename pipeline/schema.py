@@ -57,6 +57,8 @@ class OnlineConf:
     orb_levels: int = MISSING
     window: int = MISSING
     long_mode: str = MISSING
+    refine_radius_px: float = MISSING
+    refine_reproj_px: float = MISSING
 
 
 @dataclass

@@ -25,3 +25,5 @@ online:                        # (dict) online front end (pipeline.stream, laten
   orb_levels: 1                # (int) ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
   window: 5                    # (int) short homographies kept; H(t,t-long) is the product of the last `long` of them
   long_mode: cascade           # (str) how H(t,t-long) is obtained: cascade (paper: product of short H's)
+  refine_radius_px: 8.0        # (float) long_mode=refine: largest correction of a tracked point to the cascade's prediction
+  refine_reproj_px: 0.5        # (float) long_mode=refine: RANSAC threshold of the tracked (sub-pixel) points; 1 px let clusters bend H

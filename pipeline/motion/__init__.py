@@ -5,7 +5,8 @@
 - :mod:`pipeline.motion.dual`: Algorithm 1 (short, long and dual masks).
 - :mod:`pipeline.motion.frontend`: what both front ends share (parameters, result, seed rule, factory).
 - :mod:`pipeline.motion.offline`: the offline front end (independent matching per interval: the training masks).
-- :mod:`pipeline.motion.cascade`: the online front end with homography cascading (what runs on the drone).
+- :mod:`pipeline.motion.cascade`: the online front end (what runs on the drone): one detection per frame, H(t, t-long)
+  by the paper's homography cascade, a direct match to t-long's kept features, or the cascade refined by tracking.
 """
 from pipeline.motion.cascade import OnlineFrontEnd
 from pipeline.motion.dual import MaskParams, MotionMasks, dual_interval_mask, masks_from_pairs

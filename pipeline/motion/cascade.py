@@ -1,16 +1,36 @@
-"""Online motion front end (paper Sec. III-E): ORB + homography cascading over a sliding window.
+"""Online motion front end (paper Sec. III-E): ORB, one detection per frame, three ways to get H(t, t-long).
 
-Per new frame: one feature detection (the previous frames' features are kept), one match against frame t-1
-and one RANSAC, giving H_{t,t-1}. Longer intervals are products of the short homographies in the window,
+Per new frame: one feature detection (the previous frames' features and grey images are kept in a window), one
+match against frame t-1 and one RANSAC, giving H_{t,t-1}. The long interval's homography depends on
+``params.long_mode`` (:data:`pipeline.motion.frontend.LONG_MODES`):
 
-    H_{t,t-k} = H_{t,t-1} @ H_{t-1,t-2} @ ... @ H_{t-k+1,t-k},
+- ``cascade`` (the paper's): the product of the short homographies in the window,
+  ``H_{t,t-k} = H_{t,t-1} @ H_{t-1,t-2} @ ... @ H_{t-k+1,t-k}``; a 3x3 product, no image work. Each link's
+  sub-pixel error adds up, and on real texture the drift lights up high-contrast static edges in the long
+  difference.
+- ``direct``: frame t's features matched against frame t-long's kept features (the same ratio test and RANSAC as
+  the short pair, seeded with ``pair_seed(seed, stream, t, long)``): one more match + RANSAC per frame, no extra
+  detection, no drift. Like the offline masks, it does not need the chain: a failed short pair in between does
+  not break it.
+- ``refine``: the cascade product as the prediction, corrected by tracking frame t-long's kept keypoints into
+  frame t with pyramidal Lucas-Kanade started at the predicted positions (``cv2.calcOpticalFlowPyrLK`` with
+  ``OPTFLOW_USE_INITIAL_FLOW``: sub-pixel correspondences from the image pair itself, no descriptor matching),
+  keeping points whose correction is at most ``params.refine_radius_px``, then RANSAC with the tight inlier
+  threshold ``params.refine_reproj_px`` (``pair_seed`` again) and OpenCV's least-squares refit on the inliers.
+  Why tight: tracked points are sub-pixel, and at the short pairs' 3 px a slow mover, or a cluster of points that
+  locked onto the next period of a repetitive facade, still fits a homography that bends to it (measured on the
+  real-texture benchmark: 0.5 px left 2 of 120 long pairs more than 1 px off at a corner, 1 px 8, 2 px 26). Where the correction fails (too few tracked points or inliers, a
+  degenerate H) the cascade product is used as is; where the cascade itself is broken, the ``direct`` match.
 
-then the same compensated differences and Algorithm 1 fusion as offline.
+Each mode's cost is in the result's ``timings``: ``match_ms`` (the short pair), ``long_ms`` (H(t, t-long) in the
+chosen mode: the product, the direct match + RANSAC, or the product + tracking + RANSAC) beside ``prep_ms``,
+``detect_ms``, ``diff_mask_ms`` and ``total_ms``. Every mode detects features exactly once per frame.
 
 Frame numbers: ``push`` takes an optional frame number. A gap (t-1 never pushed), a frame of another size
-than the previous one, or the first frame starts a new chain: intervals without a reference, or whose chain
-contains a failed short homography, get an all-zero mask (reason ``missing_reference`` / ``size_mismatch`` /
-``cascade_broken``). Nothing here raises in the normal flow; a non-image argument is a ``ValueError``.
+than the previous one, or the first frame starts a new chain: intervals without a reference, or (``cascade``)
+whose chain contains a failed short homography, get an all-zero mask (reason ``missing_reference`` /
+``size_mismatch`` / ``cascade_broken``). Nothing here raises in the normal flow; a non-image argument is a
+``ValueError``.
 """
 from __future__ import annotations
 
@@ -19,13 +39,16 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
+import cv2
 import numpy as np
 
 from pipeline.motion.dual import MotionMasks, masks_from_pairs
-from pipeline.motion.frontend import FrontEndParams, FrontEndResult, pair_seed
+from pipeline.motion.frontend import LONG_MODES, FrontEndParams, FrontEndResult, pair_seed
 from pipeline.motion.gmc import (
     Features,
     HomographyResult,
+    check_homography,
+    corner_error,
     detect_features,
     estimate_homography,
     failed,
@@ -34,6 +57,15 @@ from pipeline.motion.gmc import (
     to_gray,
     upscale_mask,
 )
+
+# Lucas-Kanade settings of ``refine`` (why these: the cascade's prediction is off by a few pixels at most, which
+# 2 pyramid levels of a 21 px window absorb; 30 iterations / 0.01 px is OpenCV's usual stopping rule)
+LK_WINDOW = 21
+LK_LEVELS = 2
+LK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
+# a tracked H may move the frame corners at most this many search radii from the prediction (measured on the
+# real-texture benchmark's textureless plane: unguarded fits from one cluster put corners 20-40 px off)
+EXTRAPOLATION_FACTOR = 2.0
 
 
 @dataclass(eq=False)
@@ -44,8 +76,62 @@ class _Entry:
     H_prev: Optional[HomographyResult]  # H_{t,t-1} of this frame; None for the first frame of a chain
 
 
+def track_homography(ref_gray: np.ndarray, cur_gray: np.ndarray, ref_pts: np.ndarray, H_pred: np.ndarray,
+                     radius: float, reproj: float = 1.0, min_inliers: int = 15, seed: int = 0,
+                     max_iters: int = 2000, confidence: float = 0.995, window: Optional[int] = None,
+                     levels: Optional[int] = None) -> HomographyResult:
+    """Correct a predicted H (reference frame -> current frame) by tracking ``ref_pts`` of the reference frame into
+    the current one with pyramidal Lucas-Kanade, started at the positions ``H_pred`` predicts.
+
+    Points that are lost, leave the frame or move more than ``radius`` px from their prediction are dropped; the
+    rest go through RANSAC (OpenCV's RNG reseeded with ``seed``) and OpenCV's least-squares refit on the inliers.
+    Fewer than ``min_inliers`` inliers, a degenerate H, or one that moves a frame corner more than
+    ``EXTRAPOLATION_FACTOR * radius`` from the prediction give a failed result (the caller decides what to fall
+    back to). ``matches`` counts the tracked points kept.
+    """
+    if ref_gray.shape != cur_gray.shape:
+        return failed("size_mismatch")
+    if ref_pts.shape[0] < 4:
+        return failed("too_few_features")
+    p0 = np.ascontiguousarray(ref_pts, np.float32).reshape(-1, 1, 2)
+    pred = cv2.perspectiveTransform(p0.astype(np.float64), np.asarray(H_pred, np.float64)).astype(np.float32)
+    p1, st, _ = cv2.calcOpticalFlowPyrLK(ref_gray, cur_gray, p0, pred.copy(), winSize=(int(window or LK_WINDOW),) * 2,
+                                         maxLevel=int(LK_LEVELS if levels is None else levels), criteria=LK_CRITERIA,
+                                         flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    if p1 is None or st is None:
+        return failed("too_few_matches")
+    h, w = cur_gray.shape
+    q = p1.reshape(-1, 2)
+    keep = (st.ravel() == 1) & np.all(np.isfinite(q), axis=1)
+    keep &= (q[:, 0] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] >= 0) & (q[:, 1] <= h - 1)
+    keep &= np.linalg.norm(q - pred.reshape(-1, 2), axis=1) <= float(radius)
+    n = int(keep.sum())
+    if n < max(4, min_inliers):
+        return failed("too_few_matches", matches=n)
+    src, dst = p0[keep], p1[keep]
+    cv2.setRNGSeed(int(seed) & 0x7FFFFFFF)
+    H, inl = cv2.findHomography(src, dst, cv2.RANSAC, float(reproj), maxIters=int(max_iters),
+                                confidence=float(confidence))
+    if H is None or inl is None:
+        return failed("too_few_inliers", matches=n)
+    inl = inl.ravel().astype(bool)
+    n_inl = int(inl.sum())
+    if n_inl < min_inliers:
+        return failed("too_few_inliers", matches=n, inliers=n_inl)
+    if not check_homography(H, cur_gray.shape):
+        return failed("degenerate", matches=n, inliers=n_inl)
+    H = H / H[2, 2]
+    if np.max(corner_error(H, H_pred, cur_gray.shape)) > EXTRAPOLATION_FACTOR * float(radius):
+        # no point moved more than `radius`, yet the fit swings a frame corner far beyond: the inliers are
+        # clustered (texture in one corner of a textureless plane) and the far corners are extrapolated
+        return failed("degenerate", matches=n, inliers=n_inl)
+    proj = cv2.perspectiveTransform(src[inl].astype(np.float64), H)
+    err = float(np.mean(np.linalg.norm(proj - dst[inl], axis=2)))
+    return HomographyResult(H, True, n_inl, n, err, "")
+
+
 class OnlineFrontEnd:
-    """Streaming dual-interval masks with one detection and one match per frame.
+    """Streaming dual-interval masks with one detection per frame (see the module docstring for the long modes).
 
     ``params.features``: 'orb' (the paper's edge front end) or 'sift' (the offline detector in the same loop, for the
     paper's 135 ms comparison). ``params.window`` short homographies are kept (default: ``long``).
@@ -55,8 +141,8 @@ class OnlineFrontEnd:
         self.params = params
         self.stream = stream
         self.window = params.long if params.window is None else int(params.window)
-        if params.long_mode != "cascade":
-            raise ValueError(f"long_mode {params.long_mode!r} is not implemented by this front end")
+        if params.long_mode not in LONG_MODES:
+            raise ValueError(f"long_mode {params.long_mode!r} is not one of {LONG_MODES}")
         # the last `window` frames (+1: the current one), newest last
         self._buf: deque[_Entry] = deque(maxlen=self.window + 1)
         self._count = 0
@@ -68,11 +154,22 @@ class OnlineFrontEnd:
         if stream is not None:
             self.stream = stream
 
-    def _cascade(self, k: int) -> tuple[Optional[np.ndarray], HomographyResult]:
-        """(reference grey frame t-k, H_{t,t-k}) as a product of the last k short homographies."""
+    def _ref(self, k: int) -> Optional[_Entry]:
+        """The kept entry k frames before the current one (the buffer holds consecutive frame numbers only)."""
         if len(self._buf) <= k:
+            return None
+        e = self._buf[-1 - k]
+        return e if e.number == self._buf[-1].number - k else None
+
+    def _cascade(self, k: int, end: int = 0) -> tuple[Optional[np.ndarray], HomographyResult]:
+        """(reference grey frame t-end-k, H_{t-end,t-end-k}) as a product of the k short homographies between
+        them (``end`` = 0: ending at the current frame t)."""
+        if len(self._buf) <= k + end:
             return None, failed("missing_reference")
-        entries = list(self._buf)[-(k + 1):]  # t-k .. t
+        last = len(self._buf) - 1 - end  # index of frame t-end
+        if k == 1 and self._buf[last].H_prev is not None:  # the short pair itself, with its own statistics
+            return self._buf[last - 1].gray, self._buf[last].H_prev
+        entries = list(self._buf)[last - k:last + 1]  # t-end-k .. t-end
         H = np.eye(3)
         inl = []
         for i, e in enumerate(reversed(entries[1:])):  # t, t-1, ..., t-k+1: H_{t,t-1} @ H_{t-1,t-2} @ ...
@@ -84,6 +181,58 @@ class OnlineFrontEnd:
         H = H / H[2, 2]
         # the product's statistics: the weakest link, and no reprojection error of its own
         return entries[0].gray, HomographyResult(H, True, int(min(inl)), 0, float("nan"), "")
+
+    def _direct(self, k: int) -> tuple[Optional[np.ndarray], HomographyResult]:
+        """(reference grey frame t-k, H_{t,t-k}) from matching frame t's features against frame t-k's kept ones."""
+        p = self.params
+        ref, cur = self._ref(k), self._buf[-1]
+        if ref is None:
+            return None, failed("missing_reference")
+        res = estimate_homography(ref.feats, cur.feats, p.ratio, p.reproj, p.min_inliers,
+                                  seed=pair_seed(p.seed, self.stream, cur.number, k))
+        return ref.gray, res
+
+    def _track(self, k: int, end: int = 0) -> Optional[HomographyResult]:
+        """H_{t-end,t-end-k} by tracking frame t-end-k's keypoints into frame t-end from the cascade's prediction;
+        None where there is no chain to predict from or the tracking fails."""
+        p = self.params
+        ref, cur = self._ref(k + end), self._ref(end)
+        _, casc = self._cascade(k, end)
+        if ref is None or cur is None or not casc.ok:
+            return None
+        res = track_homography(ref.gray, cur.gray, ref.feats.pts, casc.H, p.refine_radius_px, p.refine_reproj_px,
+                               p.min_inliers, seed=pair_seed(p.seed, self.stream, cur.number, k))
+        return res if res.ok else None
+
+    def _refine(self, k: int) -> tuple[Optional[np.ndarray], HomographyResult, bool]:
+        """(reference grey frame t-k, H_{t,t-k}, whether tracking gave it): the cascade product corrected by
+        tracking t-k's keypoints; the product itself where the tracking fails, a direct match where the chain
+        is broken."""
+        ref_gray, casc = self._cascade(k)
+        if self._ref(k) is None:
+            return None, casc, False
+        if ref_gray is None:  # the chain is broken: t-k is still kept, so match it directly
+            return (*self._direct(k), False)
+        tracked = self._track(k)
+        return ref_gray, (tracked if tracked is not None else casc), tracked is not None
+
+    def _refine_short(self, long_res: HomographyResult) -> Optional[HomographyResult]:
+        """H_{t,t-short} = H_{t,t-long} @ inv(H_{t-short,t-long}), the second also tracked from t-long's keypoints.
+
+        Why not track t-short's keypoints into t: ORB puts its keypoints on high-contrast vehicles (on asphalt, up to
+        two thirds of them on the movers of the real-texture benchmark), and over one frame a slow mover moves less
+        than the inlier threshold, so the fit bends toward the movers exactly where the short mask must see them.
+        Over ``long - short`` frames the movers are outliers."""
+        p = self.params
+        mid = self._track(p.long - p.short, end=p.short)
+        if mid is None:
+            return None
+        H = long_res.H @ np.linalg.inv(mid.H)
+        cur = self._buf[-1]
+        if not check_homography(H, cur.gray.shape):
+            return None
+        return HomographyResult(H / H[2, 2], True, min(long_res.inliers, mid.inliers),
+                                min(long_res.matches, mid.matches), float("nan"), "")
 
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult:
         """Add the next frame (BGR or grey) and return its masks. ``frame_number`` defaults to a counter."""
@@ -110,19 +259,26 @@ class OnlineFrontEnd:
             h_short = estimate_homography(prev.feats, feats, p.ratio, p.reproj, p.min_inliers,
                                           seed=pair_seed(p.seed, self.stream, number, 1))
         self._buf.append(_Entry(number, gray, feats, h_short if prev is not None and self._buf else None))
-        t3 = time.perf_counter()
-
-        ref_s, res_s = self._cascade(p.short)
-        ref_l, res_l = self._cascade(p.long)
-        if h_short.reason == "size_mismatch":
-            res_s = res_l = h_short
+        ref_s, res_s = self._cascade(p.short)  # the short pair itself when short == 1
         t4 = time.perf_counter()
+        if p.long_mode == "refine":
+            ref_l, res_l, tracked = self._refine(p.long)
+            short = self._refine_short(res_l) if tracked and ref_s is not None else None
+            # (the kept links stay the matched ones: feeding corrected links back into the predictions let one bad
+            # correction on a textureless plane spoil the following frames, measured up to 50 px off)
+            res_s = short if short is not None else res_s
+        else:
+            ref_l, res_l = (self._cascade if p.long_mode == "cascade" else self._direct)(p.long)
+        if h_short.reason == "size_mismatch":
+            ref_s = ref_l = None
+            res_s = res_l = h_short
+        t5 = time.perf_counter()
         masks = masks_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
                                  (ref_l, res_l) if ref_l is not None else None, p.mask)
         if masks.dual.shape != full_shape:
             masks = MotionMasks(*(upscale_mask(m, full_shape) for m in (masks.short, masks.long, masks.dual)))
-        t5 = time.perf_counter()
+        t6 = time.perf_counter()
         ms = lambda a, b: 1000.0 * (b - a)  # noqa: E731
-        timings = {"prep_ms": ms(t0, t1), "detect_ms": ms(t1, t2), "match_ms": ms(t2, t3),
-                   "cascade_ms": ms(t3, t4), "diff_mask_ms": ms(t4, t5), "total_ms": ms(t0, t5)}
+        timings = {"prep_ms": ms(t0, t1), "detect_ms": ms(t1, t2), "match_ms": ms(t2, t4), "long_ms": ms(t4, t5),
+                   "diff_mask_ms": ms(t5, t6), "total_ms": ms(t0, t6)}
         return FrontEndResult(masks, res_s, res_l, gray.shape, timings)

@@ -24,6 +24,7 @@ from pipeline.motion.gmc import FEATURE_KINDS, HomographyResult
 
 MODES = ("offline", "online")
 LONG_MODES = ("cascade", "direct", "refine")  # online H(t, t-long): product of short H's | direct match | refined
+# (see pipeline.motion.cascade for what each mode computes and costs)
 
 
 def pair_seed(seed: int, stream: str, frame: int, k: int) -> int:
@@ -37,8 +38,11 @@ class FrontEndParams:
     """Plain values of a front end (build one from config with :func:`pipeline.frontends.frontend_params`).
 
     ``features``/``max_features``: detector and keypoint cap (offline: SIFT 4000; online: ORB 500). ``max_side``
-    bounds the processing resolution (0/None: native); masks come back at the frame size. ``window`` and
-    ``long_mode`` are the online front end's: short homographies kept, and how H(t, t-long) is obtained.
+    bounds the processing resolution (0/None: native); masks come back at the frame size. ``window``,
+    ``long_mode``, ``refine_radius_px`` and ``refine_reproj_px`` are the online front end's: short homographies
+    kept, how H(t, t-long) is obtained (:data:`LONG_MODES`), and for ``refine`` the largest correction a tracked
+    point may make to the cascade's prediction and the RANSAC inlier threshold of the tracked points (px at
+    processing resolution; tracked points are sub-pixel, so the threshold is tighter than ``reproj``).
     """
 
     mask: MaskParams = field(default_factory=MaskParams)
@@ -54,6 +58,8 @@ class FrontEndParams:
     orb_levels: int = 1
     window: Optional[int] = None
     long_mode: str = "cascade"
+    refine_radius_px: float = 8.0
+    refine_reproj_px: float = 0.5
 
     def __post_init__(self) -> None:
         if not 1 <= self.short < self.long:
@@ -70,6 +76,9 @@ class FrontEndParams:
             raise ValueError(f"window ({self.window}) must hold at least `long` ({self.long}) short homographies")
         if self.long_mode not in LONG_MODES:
             raise ValueError(f"long_mode {self.long_mode!r} is not one of {LONG_MODES}")
+        for name in ("refine_radius_px", "refine_reproj_px"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
     @property
     def intervals(self) -> tuple[int, int]:

@@ -1,10 +1,14 @@
-"""Online front end: one detection and one match per frame, cascaded H(t, t-5), zero masks without history."""
+"""Online front end: one detection per frame, the three long modes (cascade, direct, refine), zero masks without
+history."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
+import pipeline.motion.cascade as cascade
 from pipeline.motion import (
+    LONG_MODES,
     MaskParams,
     FrontEndParams,
     build_frontend,
@@ -12,10 +16,11 @@ from pipeline.motion import (
     detect_features,
     estimate_homography,
     masks_from_pairs,
+    pair_seed,
     single_thread_opencv,
 )
 from pipeline.motion import gmc
-from fixtures.texture import texture_sequence
+from fixtures.texture import texture, texture_sequence
 
 single_thread_opencv()
 
@@ -44,28 +49,111 @@ def test_history_rules_and_cascade(seq):
         # 0.4-3.1 px over seeds and feature counts); the SIFT test below bounds the cascade itself tighter
         assert np.median(corner_error(r.long.H, seq.H(t, 5), SHAPE)) < 4.0
     assert out[-1].masks.dual.any()
-    assert set(out[-1].timings) >= {"detect_ms", "match_ms", "diff_mask_ms", "total_ms"}
+    assert set(out[-1].timings) >= {"detect_ms", "match_ms", "long_ms", "diff_mask_ms", "total_ms"}
 
 
-def test_one_detection_and_one_match_per_frame(seq, monkeypatch):
-    calls = {"detect": 0, "estimate": 0}
-    real_d, real_e = gmc.detect_features, gmc.estimate_homography
+@pytest.mark.parametrize("mode", LONG_MODES)
+def test_one_detection_per_frame_in_every_mode(seq, monkeypatch, mode):
+    """Every mode detects once per frame; cascade matches once per frame, direct once more per frame with a t-5,
+    refine tracks instead (t-5's keypoints into t and into t-1 by Lucas-Kanade, no second descriptor match)."""
+    calls = {"detect": 0, "estimate": 0, "track": 0}
 
-    def d(*a, **k):
-        calls["detect"] += 1
-        return real_d(*a, **k)
+    def counted(name, fn):
+        def f(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return f
 
-    def e(*a, **k):
-        calls["estimate"] += 1
-        return real_e(*a, **k)
+    monkeypatch.setattr(cascade, "detect_features", counted("detect", gmc.detect_features))
+    monkeypatch.setattr(cascade, "estimate_homography", counted("estimate", gmc.estimate_homography))
+    monkeypatch.setattr(cascade, "track_homography", counted("track", cascade.track_homography))
+    fe = online(features="orb", max_features=500, long_mode=mode)
+    out = [fe.push(f) for f in seq.frames]
+    n, with_long = len(seq.frames), len(seq.frames) - 5
+    want = {"cascade": {"detect": n, "estimate": n - 1, "track": 0},
+            "direct": {"detect": n, "estimate": n - 1 + with_long, "track": 0},
+            "refine": {"detect": n, "estimate": n - 1, "track": 2 * with_long}}[mode]
+    assert calls == want
+    assert all(r.long.ok for r in out[5:])
+    assert all(r.timings["long_ms"] >= 0 and r.timings["total_ms"] >= r.timings["long_ms"] for r in out)
 
-    import pipeline.motion.cascade as cascade
-    monkeypatch.setattr(cascade, "detect_features", d)
-    monkeypatch.setattr(cascade, "estimate_homography", e)
-    fe = online(features="orb", max_features=500)
-    for f in seq.frames:
-        fe.push(f)
-    assert calls == {"detect": len(seq.frames), "estimate": len(seq.frames) - 1}
+
+def _known_pair(shape=SHAPE, seed=3):
+    """Frame 1 and frame 6 = frame 1 seen through a known homography (both rendered from one textured world)."""
+    h, w = shape
+    world = texture(h + 80, w + 80, np.random.default_rng(seed))
+    T = np.array([[1, 0, -40], [0, 1, -40], [0, 0, 1.0]])
+    Hk = np.array([[1.01, 0.02, 3.2], [-0.015, 0.995, -2.1], [1e-5, -2e-5, 1.0]])
+    return (cv2.warpPerspective(world, T, (w, h), flags=cv2.INTER_LINEAR),
+            cv2.warpPerspective(world, Hk @ T, (w, h), flags=cv2.INTER_LINEAR), Hk)
+
+
+@pytest.mark.parametrize("features,max_features,tol_px", [("sift", 2000, 0.05), ("orb", 500, 0.5)])
+def test_direct_gives_the_exact_h_of_a_known_pair(features, max_features, tol_px):
+    """Frames 2-5 are blank, so no chain exists: direct matches frame 6 against frame 1's kept features (one
+    estimate with the pair's seed) and recovers the known H; the cascade has nothing to multiply."""
+    f1, f6, Hk = _known_pair()
+    blank = np.full(SHAPE, 90, np.uint8)
+    frames = [f1, blank, blank, blank, blank, f6]
+    res = {}
+    for mode in ("direct", "cascade"):
+        fe = online(features=features, max_features=max_features, long_mode=mode, seed=7)
+        fe.reset("known")
+        res[mode] = [fe.push(f, t) for t, f in enumerate(frames, start=1)][-1]
+    d = res["direct"].long
+    assert d.ok and d.inliers >= 15
+    assert np.max(corner_error(d.H, Hk, SHAPE)) < tol_px
+    # exactly one direct estimate of (frame 1, frame 6) with the pair seed: bit-identical to doing it by hand
+    by_hand = estimate_homography(detect_features(f1, features, max_features), detect_features(f6, features,
+                                  max_features), seed=pair_seed(7, "known", 6, 5))
+    assert np.array_equal(d.H, by_hand.H) and d.inliers == by_hand.inliers
+    assert not res["cascade"].long.ok and not res["cascade"].masks.dual.any()
+
+
+def test_refine_corrects_the_cascade_drift(seq):
+    """On ORB keypoints the cascade drifts by about a pixel at 320x240; refine's tracked correction is an order of
+    magnitude closer to the truth, direct in between."""
+    err = {}
+    for mode in LONG_MODES:
+        fe = online(features="orb", max_features=500, long_mode=mode)
+        out = [fe.push(f) for f in seq.frames]
+        err[mode] = [float(np.median(corner_error(out[t - 1].long.H, seq.H(t, 5), SHAPE)))
+                     for t in range(6, len(seq.frames) + 1)]
+    assert max(err["refine"]) < 0.3, err
+    assert np.median(err["refine"]) < np.median(err["cascade"]) / 3, err
+    assert np.median(err["direct"]) < np.median(err["cascade"]), err
+
+
+def test_refine_falls_back_to_a_direct_match_when_the_chain_is_broken():
+    f1, f6, Hk = _known_pair()
+    blank = np.full(SHAPE, 90, np.uint8)
+    res = {}
+    for mode in ("direct", "refine"):
+        fe = online(features="orb", max_features=500, long_mode=mode)
+        res[mode] = [fe.push(f, t) for t, f in enumerate([f1, blank, blank, blank, blank, f6], start=1)][-1]
+    assert res["refine"].long.ok and np.array_equal(res["refine"].long.H, res["direct"].long.H)
+
+
+def test_track_homography_recovers_h_from_a_wrong_prediction():
+    f1, f6, Hk = _known_pair()
+    pts = detect_features(f1, "orb", 500).pts
+    off = np.array([[1, 0, 2.5], [0, 1, -2.0], [0, 0, 1.0]]) @ Hk  # the prediction is 3 px off
+    r = cascade.track_homography(f1, f6, pts, off, radius=8.0, reproj=0.5, seed=1)
+    assert r.ok and r.inliers >= 100 and np.max(corner_error(r.H, Hk, SHAPE)) < 0.1
+    # a correction larger than the radius is refused (the caller then keeps its prediction)
+    far = np.array([[1, 0, 12.0], [0, 1, 0.0], [0, 0, 1.0]]) @ Hk
+    assert not cascade.track_homography(f1, f6, pts, far, radius=4.0, seed=1).ok
+    assert cascade.track_homography(f1, f6[:100], pts, Hk, radius=4.0).reason == "size_mismatch"
+
+
+@pytest.mark.parametrize("mode", LONG_MODES)
+def test_every_mode_is_deterministic(seq, mode):
+    runs = []
+    for _ in range(2):
+        fe = online(features="orb", max_features=500, long_mode=mode)
+        runs.append([fe.push(f) for f in seq.frames])
+    for a, b in zip(*runs):
+        assert np.array_equal(a.long.H, b.long.H) and np.array_equal(a.masks.dual, b.masks.dual)
 
 
 def test_cascade_equals_product_and_matches_offline_masks(seq):
@@ -124,5 +212,9 @@ def test_bad_arguments():
         online(short=5, long=1)
     with pytest.raises(ValueError, match="window"):
         online(long=5, window=3)
+    with pytest.raises(ValueError, match="long_mode"):
+        online(long_mode="bogus")
+    with pytest.raises(ValueError, match="refine_reproj_px"):
+        online(refine_reproj_px=0)
     with pytest.raises(ValueError):
         online().push(np.zeros((20, 20), np.float64))
