@@ -17,14 +17,22 @@ match against frame t-1 and one RANSAC, giving H_{t,t-1}. The long interval's ho
   ``OPTFLOW_USE_INITIAL_FLOW``: sub-pixel correspondences from the image pair itself, no descriptor matching),
   keeping points whose correction is at most ``params.refine_radius_px``, then RANSAC with the tight inlier
   threshold ``params.refine_reproj_px`` (``pair_seed`` again) and OpenCV's least-squares refit on the inliers.
-  Why tight: tracked points are sub-pixel, and at the short pairs' 3 px a slow mover, or a cluster of points that
-  locked onto the next period of a repetitive facade, still fits a homography that bends to it (measured on the
-  real-texture benchmark: 0.5 px left 2 of 120 long pairs more than 1 px off at a corner, 1 px 8, 2 px 26). Where the correction fails (too few tracked points or inliers, a
-  degenerate H) the cascade product is used as is; where the cascade itself is broken, the ``direct`` match.
+  The same keypoints are tracked into frame t-short too, and the short pair becomes
+  ``H_{t,t-short} = H_{t,t-long} @ inv(H_{t-short,t-long})``: ORB puts many keypoints on vehicles, and over one
+  frame a slow mover stays within any inlier threshold, so the directly matched short H bends toward the movers
+  exactly where the short mask must see them; over ``long - short`` frames they are outliers. The corrected short
+  H replaces the matched one in the window, so the next predictions drift less. A tracked H that moves a frame
+  corner more than ``EXTRAPOLATION_FACTOR`` radii from its prediction is refused (clustered inliers on a
+  textureless plane); then the cascade product is used as is, and where the chain itself is broken, the
+  ``direct`` match. Why the tight threshold: tracked points are sub-pixel, and at the short pairs' 3 px a slow
+  mover, or a cluster of points that locked onto the next period of a repetitive facade, still fits a homography
+  that bends to it (measured on 120 long pairs of the real-texture benchmark, tracked from the ORB cascade: 0.5 px
+  left 2 more than 1 px off at a corner, 1 px 8, 2 px 26). Cost: two Lucas-Kanade passes per frame, no extra detection or match.
 
-Each mode's cost is in the result's ``timings``: ``match_ms`` (the short pair), ``long_ms`` (H(t, t-long) in the
-chosen mode: the product, the direct match + RANSAC, or the product + tracking + RANSAC) beside ``prep_ms``,
-``detect_ms``, ``diff_mask_ms`` and ``total_ms``. Every mode detects features exactly once per frame.
+Each mode's cost is in the result's ``timings``: ``match_ms`` (the short pair's match), ``long_ms`` (everything the
+mode adds: the product; the direct match + RANSAC; the two tracking passes, their RANSACs and the derived short H)
+beside ``prep_ms``, ``detect_ms``, ``diff_mask_ms`` and ``total_ms``. Every mode detects features exactly once per
+frame.
 
 Frame numbers: ``push`` takes an optional frame number. A gap (t-1 never pushed), a frame of another size
 than the previous one, or the first frame starts a new chain: intervals without a reference, or (``cascade``)
@@ -58,10 +66,11 @@ from pipeline.motion.gmc import (
     upscale_mask,
 )
 
-# Lucas-Kanade settings of ``refine`` (why these: the cascade's prediction is off by a few pixels at most, which
-# 2 pyramid levels of a 21 px window absorb; 30 iterations / 0.01 px is OpenCV's usual stopping rule)
-LK_WINDOW = 21
-LK_LEVELS = 2
+# Lucas-Kanade settings of ``refine``: a 15 px window on 1 pyramid level absorbs the cascade's usual few pixels of
+# error (a 21 px window on 2 levels gave the same recall and false background on the real-texture benchmark for
+# 1.3x the tracking time); 30 iterations / 0.01 px is OpenCV's usual stopping rule
+LK_WINDOW = 15
+LK_LEVELS = 1
 LK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
 # a tracked H may move the frame corners at most this many search radii from the prediction (measured on the
 # real-texture benchmark's textureless plane: unguarded fits from one cluster put corners 20-40 px off)
@@ -264,9 +273,13 @@ class OnlineFrontEnd:
         if p.long_mode == "refine":
             ref_l, res_l, tracked = self._refine(p.long)
             short = self._refine_short(res_l) if tracked and ref_s is not None else None
-            # (the kept links stay the matched ones: feeding corrected links back into the predictions let one bad
-            # correction on a textureless plane spoil the following frames, measured up to 50 px off)
-            res_s = short if short is not None else res_s
+            if short is not None:
+                res_s = short
+                if p.short == 1:
+                    # the corrected link also predicts the next frames better (ORB's own short H is biased by the
+                    # movers); the extrapolation guard of track_homography keeps a bad correction out of the chain
+                    # (without it, one bad correction on a textureless plane spoiled the next frames, up to 50 px)
+                    self._buf[-1].H_prev = short
         else:
             ref_l, res_l = (self._cascade if p.long_mode == "cascade" else self._direct)(p.long)
         if h_short.reason == "size_mismatch":
