@@ -12,9 +12,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.bench", description=__doc__)
     parser.add_argument("--params", default=PARAMS_FILE, help="params file (default: %(default)s)")
     sub = parser.add_subparsers(dest="what", required=True)
-    m = sub.add_parser("motion", help="motion front ends: offline masks, online ORB cascade, SIFT online")
+    m = sub.add_parser("motion", help="motion front ends: offline masks, online long modes, SIFT online, real-texture masks")
     m.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     m.add_argument("--frames", type=int, default=12, help="frames per synthetic resolution (default: %(default)s)")
+    m.add_argument("--real-sequences", type=int, default=None,
+                   help="real-texture sequences (default: pipeline.bench.real_texture.DEFAULTS; 0 skips it)")
+    m.add_argument("--real-frames", type=int, default=None, help="frames per real-texture sequence")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -24,7 +27,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.what == "motion":
         from pipeline.bench.motion import bench_motion
 
-        bench_motion(cfg, Path(args.out), args.frames)
+        bench_motion(cfg, Path(args.out), args.frames, args.real_sequences, args.real_frames)
     return 0
 
 

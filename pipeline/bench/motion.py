@@ -10,15 +10,23 @@ both references (t > long):
 - ``offline_frontend_ms``: :class:`pipeline.motion.offline.OfflineFrontEnd` per frame (the masks stage's compute:
   SIFT once, two independent matches + RANSAC, warps, Algorithm 1) and ``offline_ratio`` = offline_frontend_ms /
   sift_detect_ms (goal <= 1.6);
-- ``orb_detect_ms``: ORB detect+compute alone (the online configuration: masks.online.*);
-- ``online_frontend_ms``: the online front end per BGR frame (grey conversion, one ORB detection, one match,
-  cascade, two warps, Algorithm 1); ``online_ratio`` = online_frontend_ms / orb_detect_ms (goal <= 2.0);
-- ``sift_online_ms``: the same front end with SIFT (the paper's 135 ms comparison);
+- ``orb_detect_ms``: ORB detect+compute alone (the online configuration: masks.online.*), for reference;
+- ``online_<cascade|direct|refine>_ms``: the online front end per BGR frame in each long mode (grey conversion, one
+  ORB detection, the short match, H(t, t-long) by that mode, two warps, Algorithm 1), ``..._long_ms`` the mode's
+  own part (the front end's ``long_ms``), ``online_<mode>_vs_cascade`` the cost ratio to the cascade (goal
+  <= 1.5, as on real texture); ``online_frontend_ms`` the configured mode (``masks.online.long_mode``);
+- ``sift_online_ms``: the configured online front end with SIFT (the paper's 135 ms comparison);
 - ``parallel_speedup_2_jobs``: wall time of the masks stage itself (``python -m pipeline.masks`` in a subprocess) on
   the same generated dataset with n_jobs=1 and n_jobs=2 (goal >= 1.7); ``peak_rss_mb_per_worker``: peak RSS of a
   fresh process running the offline front end on 2720x1530 frames (goal <= 1500 MB);
 - quality: SIFT H error vs ground truth, dual-mask recall / background / clutter fractions, cascade drift on the
-  synthetic video, and the dual-mask fraction on the real 1080p frames.
+  synthetic video, and the dual-mask fraction on the real 1080p frames;
+- ``real_texture``: :mod:`pipeline.bench.real_texture`, real stills as world planes with known homographies and
+  real vehicles driven across: per mask source (offline SIFT; online ORB and SIFT in each long mode) ``recall`` (and
+  by speed), ``false_background`` and ``ms_per_frame``, and the goal of issue 10 (an online mode with false
+  background <= 2x offline SIFT's, recall within 0.02 of it, cost <= 1.5x the cascade) marked met or not met.
+  The ratio of the online front end to a bare ORB detection is no longer a goal: the fixed costs (warps, blur,
+  morphology) dominate it and it says nothing a user can act on.
 
 Frames: :func:`pipeline.scene.synthesize_sequence` at 640x360, 1344x756 and 2720x1530, the real frames in
 ``../shared/data/ard100-phantom05`` at 1920x1080 (the row is skipped, with the reason, when absent).
@@ -35,7 +43,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import cv2
 import numpy as np
@@ -45,12 +53,13 @@ from pipeline import contracts
 from pipeline.env import cpu_model
 from pipeline.frontends import frontend_params, make_frontend
 from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.motion.frontend import LONG_MODES
 
 log = logging.getLogger(__name__)
 
 REAL_DIR = Path("..") / "shared" / "data" / "ard100-phantom05" / "sequences" / "phantom05_0600"
-GOALS = {"offline_ratio": ("<=", 1.6), "online_ratio": ("<=", 2.0), "parallel_speedup_2_jobs": (">=", 1.7),
-         "peak_rss_mb_per_worker": ("<=", 1500.0)}
+GOALS = {"offline_ratio": ("<=", 1.6), "parallel_speedup_2_jobs": (">=", 1.7), "peak_rss_mb_per_worker": ("<=", 1500.0),
+         "online_direct_vs_cascade": ("<=", 1.5), "online_refine_vs_cascade": ("<=", 1.5)}
 SYNTH_DEFAULTS = {"targets": [8, 12], "clutter": [8, 12], "target_size": [8, 40], "speed": [0.3, 8.0],
                   "jpeg_quality": 90, "noise_sigma": 2.0, "flicker": 0.04, "jitter_px": 2.0}
 
@@ -118,19 +127,25 @@ def bench_resolution(frames: list[np.ndarray], cfg: Any, tmp: Path, label: str) 
         row["sift_detect_native_ms"] = float(np.median(
             [_median_ms(lambda g=grays[i]: detect_features(g, off.features, off.max_features), 1) for i in steady]))
 
-    def frontend(mode: str, **kw: Any) -> float:
+    def frontend(mode: str, **kw: Any) -> tuple[float, float]:
+        """Median (total_ms, long_ms) over the frames with both references."""
         fe = make_frontend(cfg, mode, stream=label, **kw)
-        ms = [fe.push(f, t).timings["total_ms"] for t, f in enumerate(frames, start=1)]
-        return float(np.median([ms[i] for i in steady]))
+        tm = [fe.push(f, t).timings for t, f in enumerate(frames, start=1)]
+        return (float(np.median([tm[i]["total_ms"] for i in steady])),
+                float(np.median([tm[i].get("long_ms", 0.0) for i in steady])))
 
-    row["offline_frontend_ms"] = frontend("offline")
+    row["offline_frontend_ms"] = frontend("offline")[0]
     row["offline_ratio"] = row["offline_frontend_ms"] / row["sift_detect_ms"]
     orb = [_median_ms(lambda g=grays[i]: detect_features(g, on.features, on.max_features, on.orb_levels), 3)
            for i in steady]
     row["orb_detect_ms"] = float(np.median(orb))
-    row["online_frontend_ms"] = frontend("online")
-    row["online_ratio"] = row["online_frontend_ms"] / row["orb_detect_ms"]
-    row["sift_online_ms"] = frontend("online", features="sift", max_features=off.max_features)
+    for m in LONG_MODES:
+        row[f"online_{m}_ms"], row[f"online_{m}_long_ms"] = frontend("online", long_mode=m)
+    for m in LONG_MODES[1:]:
+        row[f"online_{m}_vs_cascade"] = row[f"online_{m}_ms"] / row["online_cascade_ms"]
+    row["online_long_mode"] = on.long_mode
+    row["online_frontend_ms"] = row[f"online_{on.long_mode}_ms"]
+    row["sift_online_ms"] = frontend("online", features="sift", max_features=off.max_features)[0]
     return row
 
 
@@ -231,18 +246,22 @@ def write_markdown(doc: dict, path: Path) -> None:
          f"frames with both references. Synthetic frames from `{doc['generator']}`. Measured in one run of "
          "`python -m pipeline.bench motion`.", "",
          "| resolution | sift_detect_ms | offline_frontend_ms | offline_ratio (goal <= 1.6) | orb_detect_ms | "
-         "online_frontend_ms | online_ratio (goal <= 2.0) | sift_online_ms |", "|---|---|---|---|---|---|---|---|"]
+         "online cascade ms (long part) | online direct ms (long part), vs cascade (goal <= 1.5) | "
+         "online refine ms (long part), vs cascade (goal <= 1.5) | sift_online_ms |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for name, r in doc["resolutions"].items():
         if "skipped" in r:
-            L.append(f"| {name} | skipped: {r['skipped']} | | | | | | |")
+            L.append(f"| {name} | skipped: {r['skipped']} | | | | | | | |")
             continue
         ok = lambda k: "met" if _goal_met(k, r[k]) else "**not met**"  # noqa: E731
         native = f" (native {r['sift_detect_native_ms']:.1f})" if "sift_detect_native_ms" in r else ""
         proc = "" if r["processing_size"] == r["frame_size"] else f" (processed {r['processing_size'][0]}x" \
                                                                      f"{r['processing_size'][1]})"
+        mode = lambda m: f"{r[f'online_{m}_ms']:.1f} ({r[f'online_{m}_long_ms']:.2f})"  # noqa: E731
         L.append(f"| {name}{proc} | {r['sift_detect_ms']:.1f}{native} | {r['offline_frontend_ms']:.1f} | "
-                 f"{r['offline_ratio']:.2f} {ok('offline_ratio')} | {r['orb_detect_ms']:.1f} | "
-                 f"{r['online_frontend_ms']:.1f} | {r['online_ratio']:.2f} {ok('online_ratio')} | "
+                 f"{r['offline_ratio']:.2f} {ok('offline_ratio')} | {r['orb_detect_ms']:.1f} | {mode('cascade')} | "
+                 f"{mode('direct')}, {r['online_direct_vs_cascade']:.2f} {ok('online_direct_vs_cascade')} | "
+                 f"{mode('refine')}, {r['online_refine_vs_cascade']:.2f} {ok('online_refine_vs_cascade')} | "
                  f"{r['sift_online_ms']:.1f} |")
     par, rss = doc["parallel"], doc["rss"]
     L += ["", "| figure | value | goal | |", "|---|---|---|---|",
@@ -274,12 +293,20 @@ def write_markdown(doc: dict, path: Path) -> None:
         L += ["", f"Real frames (ARD100 phantom05_0600, {r['frames']} frames 1920x1080): fraction of pixels set in "
               f"the dual mask {r['offline_dual_fraction']:.5f} offline (SIFT at max_side), "
               f"{r['online_dual_fraction']:.5f} online (ORB cascade); the set pixels are the moving cars."]
+    if "real_texture_goal" in doc:
+        from pipeline.bench.real_texture import markdown as real_texture_markdown
+
+        L += [""] + real_texture_markdown(doc["real_texture"], doc["real_texture_goal"])
     L += ["", "## Notes", ""] + [f"- {n}" for n in doc["notes"]]
     atomic_write_text(path, "\n".join(L) + "\n")
 
 
-def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12) -> dict:
-    """Run the motion benchmark and write ``motion.json`` and ``motion.md`` under ``out_dir``."""
+def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Optional[int] = None,
+                 real_frames_per_seq: Optional[int] = None) -> dict:
+    """Run the motion benchmark and write ``motion.json`` and ``motion.md`` under ``out_dir``
+    (``real_sequences`` / ``real_frames_per_seq``: size of the real-texture benchmark, default
+    :data:`pipeline.bench.real_texture.DEFAULTS`; 0 sequences skips it)."""
+    from pipeline.bench import real_texture as rt
     from pipeline.motion import single_thread_opencv
 
     single_thread_opencv()
@@ -310,6 +337,14 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12) -> dict:
         doc["rss"] = bench_rss(cfg, tmp)
         log.info("bench quality")
         doc["quality"] = bench_quality(cfg, real)
+    n_seq = rt.DEFAULTS["sequences"] if real_sequences is None else int(real_sequences)
+    if n_seq > 0:
+        log.info("bench real texture (%d sequences)", n_seq)
+        doc["real_texture"], doc["real_texture_goal"] = rt.bench_real_texture(
+            cfg, n_seq, rt.DEFAULTS["frames"] if real_frames_per_seq is None else int(real_frames_per_seq))
+    else:
+        why = "not run (--real-sequences 0)"
+        doc["real_texture"], doc["real_texture_goal"] = {"skipped": why}, {"skipped": why}
     doc["parallel_speedup_2_jobs"] = doc["parallel"]["parallel_speedup_2_jobs"]
     doc["peak_rss_mb_per_worker"] = doc["rss"]["peak_rss_mb_per_worker"]
     doc["seconds"] = time.perf_counter() - t_all
@@ -321,10 +356,15 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12) -> dict:
         "offline_frontend_ms is the offline front end's compute per frame (no file I/O); each frame's SIFT "
         "features are computed once and reused for its t-1 and t-5 pairs (and as reference of t+1 and t+5). The "
         "masks stage adds reading, hashing and decoding the JPEG and writing three PNGs.",
-        "online_frontend_ms takes BGR frames (grey conversion included). The ORB detector runs on one pyramid level "
-        "(masks.online.orb_levels=1): it is the most accurate choice for consecutive frames and cheaper in absolute "
-        "time than OpenCV's 8 levels, which makes the ratio to the detection larger: the fixed costs (two warps of "
-        "the image and of the valid region, blur, morphology) do not shrink with it.",
+        "The online front-end times take BGR frames (grey conversion included), one ORB detection per frame on one "
+        "pyramid level (masks.online.orb_levels=1), in each long mode; the long part is the front end's own long_ms "
+        "(the 3x3 product for cascade, a second descriptor match + RANSAC for direct, the product + Lucas-Kanade "
+        "tracking of t-5's keypoints + RANSAC for refine). The fixed costs (two warps of the image and of the valid "
+        "region, blur, morphology) dominate all three, which is why the ratio to a bare ORB detection is no longer "
+        "a goal.",
+        "real_texture times come from the same front ends on 1360x765 real-texture frames (processed at "
+        "masks.max_side); its sources run one after the other over each sequence, so compare them as ratios within "
+        "one run.",
         "The 2 CPUs of this machine are shared with other work, so figures vary by some 10-30 % between runs; "
         "the ratios come from the same run.",
     ]
