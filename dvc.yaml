@@ -268,6 +268,8 @@ stages:
       - ablation.variants
       - evaluate
       - export.latency_dir
+      - masks.online.features   # the asymmetric table's row labels (detector, serving long mode)
+      - masks.online.long_mode
     outs:
       - reports/tables.md:
           cache: false

@@ -132,6 +132,8 @@ evaluate:
   - dual_mga
   online_modes:
   - cascade
+  - direct
+  - refine
   qualitative_frames: 3
   qualitative_conf: 0.25
   qualitative_match_iou: 0.5

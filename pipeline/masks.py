@@ -2,6 +2,7 @@
 
     python -m pipeline.masks [key=value ...]      # reads params.yaml: seed, data.interim_dir, data.splits, masks.*
     python -m pipeline.masks masks.mode=online masks.out_dir=data/masks_online   # the online front end's masks
+    python -m pipeline.masks masks.mode=online masks.online.long_mode=refine masks.out_dir=data/masks_refine
 
 For every frame t of every split (``<data.interim_dir>/<split>/manifest.csv``) and each interval k in
 ``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
@@ -20,7 +21,9 @@ the manifest, is a :class:`~pipeline.config.DataError`.
 
 ``masks.mode``: ``offline`` (default, the training masks: :class:`pipeline.motion.offline.OfflineFrontEnd`) or
 ``online`` (the drone's front end, :class:`pipeline.motion.cascade.OnlineFrontEnd` with ``masks.online.*``, replayed
-frame by frame over each sequence), written in the same layout so that the same tools compare both. Both front ends
+frame by frame over each sequence), written in the same layout so that the same tools compare both. Online, every
+long-interval mode (``masks.online.long_mode=cascade|direct|refine``) and detector (``masks.online.features=orb|sift``)
+works; each combination has its own fingerprint, so give each its own ``masks.out_dir``. Both front ends
 come from :func:`pipeline.frontends.make_frontend`.
 
 Work unit: one sequence per job, so each frame's features are computed once and reused for every pair it is in

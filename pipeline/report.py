@@ -149,14 +149,22 @@ def table3(entries: Mapping[str, Entry]) -> str:
     return _table(header, rows)
 
 
-def table_asymmetric(entries: Mapping[str, Entry], modes: Sequence[str]) -> str:
+MODE_NOTES = {"cascade": "paper: homography cascade", "direct": "t-5 matched directly",
+              "refine": "cascade refined by tracking t-5's keypoints"}
+
+
+def table_asymmetric(entries: Mapping[str, Entry], modes: Sequence[str], features: str = "orb",
+                     serving: str | None = None) -> str:
     """The asymmetric training/inference paradigm: ours scored with the offline SIFT val masks it was trained on,
-    and with the online front end's masks, one row per long-interval mode."""
+    and with the online front end's masks (detector ``features``), one row per long-interval mode; ``serving``
+    (``masks.online.long_mode``) is marked as the mode the stream and latency stages use."""
     header = ["Val masks of `dual_mga`", "mAP50 % (ours)", "mAP50-95 % (ours)", "P % (ours)", "R % (ours)",
               "mask IoU vs offline (ours)", "front end ms/frame (ours)", "paper"]
     e = entries.get("dual_mga")
     p = paper.TABLE1["dual_mga"]
-    labels = [f"online ORB, long mode `{mode}`" + (" (paper: homography cascade)" if mode == "cascade" else "")
+    labels = [f"online {features.upper()}, long mode `{mode}`"
+              + " (" + "; ".join(x for x in (MODE_NOTES.get(mode, ""), "serving default" if mode == serving else "")
+                                 if x) + ")"
               for mode in modes]
     if e is None or not e.ok:
         why = e.why if e is not None else "not run in this profile"
@@ -238,10 +246,13 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "", table3(entries), "",
         "## Asymmetric training/inference paradigm (beyond the paper)",
         "", header_line(ctx), "",
-        "The model is trained with offline SIFT masks; on the drone it sees masks from the ORB homography cascade. "
-        "The paper claims the model tolerates the cascade's drift but does not measure it; here the same val "
-        "frames are scored with both.",
-        "", table_asymmetric(entries, [str(x) for x in cfg.evaluate.online_modes]), "",
+        "The model is trained with offline SIFT masks; on the drone it sees masks from the online front end (the "
+        "paper: ORB and the homography cascade). The paper claims the model tolerates the cascade's drift but does "
+        "not measure it; here the same val frames are scored with the offline masks and with the online masks of "
+        "each long-interval mode (`evaluate.online_modes`; how H(t, t-5) is obtained online: "
+        "`docs/online-frontend.md`).",
+        "", table_asymmetric(entries, [str(x) for x in cfg.evaluate.online_modes], str(cfg.masks.online.features),
+                             str(cfg.masks.online.long_mode)), "",
         "## Metric cross-check (ultralytics vs faster-coco-eval)",
         "", header_line(ctx), "",
         "Same predictions, two scorers; neither ignores anything (a detection in a VisDrone ignored region is a "

@@ -42,6 +42,9 @@ def test_paper_profile_is_the_papers_schedule():
     assert (cfg.train.epochs, cfg.train.batch, cfg.train.imgsz) == (300, 8, 640)
     assert cfg.data.source == "visdrone"
     assert {"yolov8s", "yolo11n", "rtdetr_l"} <= set(cfg.ablation.variants)
+    # the paper's online front end (Sec. III-E), whatever the demo's default long mode is; every mode is measured
+    assert cfg.masks.online.long_mode == "cascade" and cfg.masks.online.features == "orb"
+    assert list(cfg.evaluate.online_modes) == ["cascade", "direct", "refine"]
 
 
 def test_every_conf_key_has_a_comment_that_starts_with_its_type():

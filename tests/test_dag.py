@@ -11,8 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from pipeline.compose import compose_params
 
 from conftest import REPO

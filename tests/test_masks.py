@@ -232,7 +232,7 @@ def test_cli(stage, tmp_path):
 def test_dask_local_cluster_bit_identical(stage, tmp_path):
     """Through joblib's dask backend: an external cluster on loopback, then the stage's own local cluster."""
     pytest.importorskip("distributed")
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import LocalCluster
 
     cfg, _, _ = stage
     run(cfg)
@@ -265,3 +265,61 @@ def test_dask_missing_extra_is_a_clear_error(stage, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_dask)
     with pytest.raises(ConfigError, match=r"\[dask\]"):
         run(cfg)
+
+
+def _replay_online(cfg, split: str, seq: str, n: int, raw: Path) -> dict[int, object]:
+    """The online front end of ``cfg`` run by hand over the JPEGs of one sequence, as the stage decodes them."""
+    from pipeline.frontends import make_frontend, stream_id
+
+    fe = make_frontend(cfg, "online", stream=stream_id(split, seq))
+    return {t: fe.push(cv2.imread(str(raw / split / seq / f"{t:07d}.jpg"), cv2.IMREAD_GRAYSCALE), t)
+            for t in range(1, n + 1)}
+
+
+@pytest.mark.parametrize("features", ["orb", "sift"])
+def test_online_masks_every_long_mode_offline_layout(stage, tmp_path, features):
+    """`python -m pipeline.masks masks.mode=online masks.online.long_mode=<mode> masks.online.features=<f>` writes
+    the offline layout for every mode, and the masks are exactly the online front end's, frame by frame."""
+    from pipeline.motion.frontend import LONG_MODES
+
+    cfg, _, raw = stage
+    params = tmp_path / "params.yaml"
+    OmegaConf.save(cfg, params)
+    long_H = {}
+    for mode in LONG_MODES:
+        out = tmp_path / f"masks_online_{features}_{mode}"
+        args = ["--params", str(params), "masks.mode=online", f"masks.online.long_mode={mode}",
+                f"masks.online.features={features}", f"masks.out_dir={out}"]
+        assert masks_mod.main(args) == 0, mode
+        for split, seq, n in (("train", "s1", 8), ("train", "s2", 6), ("val", "v1", 7)):
+            for kind in KINDS:
+                names = sorted(p.name for p in (out / kind / split / seq).iterdir())
+                assert names == [f"{t:07d}.png" for t in range(1, n + 1)], (mode, kind, split, seq)
+                m = cv2.imread(str(mask_path(out, kind, split, seq, n)), cv2.IMREAD_UNCHANGED)
+                assert m.shape == (H, W) and m.dtype == np.uint8 and set(np.unique(m)) <= {0, 255}
+        st = json.loads(stats_path(out, "train", "s1").read_text())
+        assert st["mode"] == "online" and st["complete"]
+        assert st["frames"]["5"]["long"]["reason"] == "missing_reference" and st["frames"]["8"]["long"]["ok"]
+        fp = json.loads((out / "fingerprint.json").read_text())
+        assert fp["mode"] == "online" and fp["params"]["long_mode"] == mode and fp["params"]["features"] == features
+        # the stage's masks are the front end's: replay it by hand on the same decoded frames
+        c = OmegaConf.merge(cfg, {"masks": {"mode": "online", "online": {"long_mode": mode, "features": features}}})
+        ref = _replay_online(c, "train", "s1", 8, raw)
+        for t, r in ref.items():
+            for kind in KINDS:
+                disk = cv2.imread(str(mask_path(out, kind, "train", "s1", t)), cv2.IMREAD_UNCHANGED)
+                assert np.array_equal(disk, getattr(r.masks, kind)), (mode, kind, t)
+        long_H[mode] = [st["frames"][str(t)]["long"]["H"] for t in (6, 7, 8)]
+    # three different estimates of H(t, t-5), not three names for one
+    assert long_H["cascade"] != long_H["direct"] and long_H["cascade"] != long_H["refine"]
+    assert long_H["direct"] != long_H["refine"]
+
+
+def test_online_masks_bit_identical_across_jobs(stage, tmp_path):
+    cfg, _, _ = stage
+    cfg.masks.mode, cfg.masks.online.long_mode = "online", "refine"
+    cfg.masks.out_dir = str(tmp_path / "a")
+    run(cfg)
+    cfg.masks.out_dir, cfg.masks.n_jobs = str(tmp_path / "b"), 2
+    run(cfg)
+    assert snapshot(tmp_path / "a") == snapshot(tmp_path / "b") and snapshot(tmp_path / "a")

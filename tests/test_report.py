@@ -44,7 +44,10 @@ def test_report_from_hand_made_metrics(tmp_path, smoke_cfg):
         "short_mga": fake_metrics("short_mga", 0.40),
         "dual_mga": fake_metrics("dual_mga", 0.55, map50_online_cascade=0.50, map50_95_online_cascade=0.24,
                                  precision_online_cascade=0.6, recall_online_cascade=0.45,
-                                 mask_iou_online_cascade=0.71, frontend_ms_online_cascade=9.5),
+                                 mask_iou_online_cascade=0.71, frontend_ms_online_cascade=9.5,
+                                 map50_online_direct=0.53, map50_95_online_direct=0.26, precision_online_direct=0.61,
+                                 recall_online_direct=0.47, mask_iou_online_direct=0.83,
+                                 frontend_ms_online_direct=11.5),
         "dual_mga_uniform_pad": fake_metrics("dual_mga_uniform_pad", 0.45, profile="paper"),  # stale
         "yolov8s": fake_metrics("yolov8s", 0.99),  # not configured in smoke: must not be reported
     })
@@ -71,6 +74,16 @@ def test_report_from_hand_made_metrics(tmp_path, smoke_cfg):
     assert "| 30.0 | 23.3 |" in md and "| 55.0 | 27.4 |" in md  # rgb, dual_mga mAP50 beside the paper's
     assert "+25.0" in md  # dual_mga vs rgb in Table II
     assert "| 50.0 | 24.0 |" in md and "0.710" in md and "| 9.5 |" in md  # online ORB masks row (cascade)
+    # one row per long mode of evaluate.online_modes: measured ones with numbers, the others say so
+    assert list(cfg.evaluate.online_modes) == ["cascade", "direct", "refine"]
+    rows = {m: next(line for line in md.splitlines() if f"long mode `{m}`" in line) for m in ("cascade", "direct",
+                                                                                              "refine")}
+    assert "(Δ mAP50 -5.0)" in rows["cascade"] and "paper: homography cascade" in rows["cascade"]
+    assert "(Δ mAP50 -2.0)" in rows["direct"] and "| 53.0 | 26.0 |" in rows["direct"] and "0.830" in rows["direct"]
+    assert "| 11.5 |" in rows["direct"]
+    assert "not measured" in rows["refine"]
+    assert sum("serving default" in r for r in rows.values()) == 1
+    assert f"long mode `{cfg.masks.online.long_mode}`" in next(r for r in rows.values() if "serving default" in r)
     assert "99.0" not in md  # yolov8s metrics file exists but the smoke profile does not configure it
     # rows without numbers say why
     assert "not run in this profile (`smoke` has no variant `rtdetr_l`" in md

@@ -6,7 +6,7 @@ metrics_dir: reports/metrics   # (str) <metrics_dir>/<variant>.json, info/, pr/,
 crosscheck_tol: 0.01           # (float) max |ultralytics - faster-coco-eval| mAP (fraction) accepted by the cross-check
 ignore_overlap: 0.5            # (float) coco_*_ignore: drop GT and detections with more than this area fraction in ignored regions
 online_variants: [dual_mga]    # (list[str]) dual-mask variants also scored on the online front end's val masks
-online_modes: [cascade]        # (list[str]) long-interval modes of the online front end measured (masks.online.long_mode)
+online_modes: [cascade, direct, refine]  # (list[str]) long-interval modes of the online front end measured, each its own online_masks + evaluate_online stage (masks.online.long_mode)
 qualitative_frames: 3          # (int) val images whose detections evaluate keeps for Fig. 4 (evenly spread, not picked)
 qualitative_conf: 0.25         # (float) confidence floor of those detections (ultralytics' predict default)
 qualitative_match_iou: 0.5     # (float) Fig. 4: a detection of both models = class-agnostic IoU >= this

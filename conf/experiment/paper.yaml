@@ -6,3 +6,6 @@ defaults:
   - override /ablation: paper
 
 profile: paper                 # (str) profile name, written into every info file and table header
+masks:                         # (dict) the paper's online front end
+  online:                      # (dict) see conf/masks/default.yaml
+    long_mode: cascade         # (str) the paper's homography cascade (Sec. III-E), whatever the demo default is
