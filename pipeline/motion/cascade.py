@@ -23,8 +23,9 @@ match against frame t-1 and one RANSAC, giving H_{t,t-1}. The long interval's ho
   exactly where the short mask must see them; over ``long - short`` frames they are outliers. The corrected short
   H replaces the matched one in the window, so the next predictions drift less. A tracked H that moves a frame
   corner more than ``EXTRAPOLATION_FACTOR`` radii from its prediction is refused (clustered inliers on a
-  textureless plane); then the cascade product is used as is, and where the chain itself is broken, the
-  ``direct`` match. Why the tight threshold: tracked points are sub-pixel, and at the short pairs' 3 px a slow
+  textureless plane). Where the tracking from the cascade fails (or the chain is broken), t-long's features are
+  matched directly (as ``direct``) and the tracking starts again from that match; where that fails too, the
+  direct match, or if it failed the product, is used as is. Why the tight threshold: tracked points are sub-pixel, and at the short pairs' 3 px a slow
   mover, or a cluster of points that locked onto the next period of a repetitive facade, still fits a homography
   that bends to it (measured on 120 long pairs of the real-texture benchmark, tracked from the ORB cascade: 0.5 px
   left 2 more than 1 px off at a corner, 1 px 8, 2 px 26). Cost: two Lucas-Kanade passes per frame, no extra detection or match.
@@ -201,29 +202,37 @@ class OnlineFrontEnd:
                                   seed=pair_seed(p.seed, self.stream, cur.number, k))
         return ref.gray, res
 
-    def _track(self, k: int, end: int = 0) -> Optional[HomographyResult]:
-        """H_{t-end,t-end-k} by tracking frame t-end-k's keypoints into frame t-end from the cascade's prediction;
-        None where there is no chain to predict from or the tracking fails."""
+    def _track(self, k: int, end: int = 0, pred: Optional[np.ndarray] = None) -> Optional[HomographyResult]:
+        """H_{t-end,t-end-k} by tracking frame t-end-k's keypoints into frame t-end from ``pred`` (default: the
+        cascade's prediction); None where there is nothing to predict from or the tracking fails."""
         p = self.params
         ref, cur = self._ref(k + end), self._ref(end)
-        _, casc = self._cascade(k, end)
-        if ref is None or cur is None or not casc.ok:
+        if pred is None:
+            _, casc = self._cascade(k, end)
+            pred = casc.H if casc.ok else None
+        if ref is None or cur is None or pred is None:
             return None
-        res = track_homography(ref.gray, cur.gray, ref.feats.pts, casc.H, p.refine_radius_px, p.refine_reproj_px,
+        res = track_homography(ref.gray, cur.gray, ref.feats.pts, pred, p.refine_radius_px, p.refine_reproj_px,
                                p.min_inliers, seed=pair_seed(p.seed, self.stream, cur.number, k))
         return res if res.ok else None
 
     def _refine(self, k: int) -> tuple[Optional[np.ndarray], HomographyResult, bool]:
         """(reference grey frame t-k, H_{t,t-k}, whether tracking gave it): the cascade product corrected by
-        tracking t-k's keypoints; the product itself where the tracking fails, a direct match where the chain
-        is broken."""
+        tracking t-k's keypoints. Where that fails (a grossly wrong link puts the prediction out of the tracker's
+        reach) or the chain is broken, t-k's kept features are matched directly and the tracking starts from that
+        match instead; where that fails too, the direct match (or, if it failed, the product) is the result."""
         ref_gray, casc = self._cascade(k)
-        if self._ref(k) is None:
+        ref = self._ref(k)
+        if ref is None:
             return None, casc, False
-        if ref_gray is None:  # the chain is broken: t-k is still kept, so match it directly
-            return (*self._direct(k), False)
-        tracked = self._track(k)
-        return ref_gray, (tracked if tracked is not None else casc), tracked is not None
+        tracked = self._track(k) if casc.ok else None
+        if tracked is not None:
+            return ref.gray, tracked, True
+        _, direct = self._direct(k)
+        if direct.ok:
+            tracked = self._track(k, pred=direct.H)
+            return ref.gray, (tracked if tracked is not None else direct), tracked is not None
+        return (ref_gray, casc, False) if casc.ok else (ref.gray, direct, False)
 
     def _refine_short(self, long_res: HomographyResult) -> Optional[HomographyResult]:
         """H_{t,t-short} = H_{t,t-long} @ inv(H_{t-short,t-long}), the second also tracked from t-long's keypoints.

@@ -124,14 +124,22 @@ def test_refine_corrects_the_cascade_drift(seq):
     assert np.median(err["direct"]) < np.median(err["cascade"]), err
 
 
-def test_refine_falls_back_to_a_direct_match_when_the_chain_is_broken():
+def test_refine_falls_back_to_a_direct_match_when_the_chain_is_broken(monkeypatch):
+    """No chain (blank frames between): refine matches t-5 directly and tracks from that match, which corrects
+    ORB's integer keypoints; with the tracking refused, the direct match itself is the result."""
     f1, f6, Hk = _known_pair()
     blank = np.full(SHAPE, 90, np.uint8)
+    frames = [f1, blank, blank, blank, blank, f6]
     res = {}
     for mode in ("direct", "refine"):
         fe = online(features="orb", max_features=500, long_mode=mode)
-        res[mode] = [fe.push(f, t) for t, f in enumerate([f1, blank, blank, blank, blank, f6], start=1)][-1]
-    assert res["refine"].long.ok and np.array_equal(res["refine"].long.H, res["direct"].long.H)
+        res[mode] = [fe.push(f, t) for t, f in enumerate(frames, start=1)][-1]
+    err = {m: np.max(corner_error(r.long.H, Hk, SHAPE)) for m, r in res.items()}
+    assert res["refine"].long.ok and err["refine"] < 0.1 < err["direct"], err
+    monkeypatch.setattr(cascade, "track_homography", lambda *a, **k: gmc.failed("too_few_matches"))
+    fe = online(features="orb", max_features=500, long_mode="refine")
+    r = [fe.push(f, t) for t, f in enumerate(frames, start=1)][-1]
+    assert np.array_equal(r.long.H, res["direct"].long.H)
 
 
 def test_track_homography_recovers_h_from_a_wrong_prediction():
