@@ -60,7 +60,7 @@ masks:
     max_features: 500
     orb_levels: 1
     window: 5
-    long_mode: cascade
+    long_mode: refine
     refine_radius_px: 8.0
     refine_reproj_px: 0.5
 model:

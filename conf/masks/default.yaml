@@ -24,6 +24,13 @@ online:                        # (dict) online front end (pipeline.stream, laten
   max_features: 500            # (int) ORB keypoints per frame (Hamming matching is quadratic: 1500 cost 4x the detection)
   orb_levels: 1                # (int) ORB pyramid levels: 1 = finest localisation (cascade drift 0.6 px vs 4.9 px with 8)
   window: 5                    # (int) short homographies kept; H(t,t-long) is the product of the last `long` of them
-  long_mode: cascade           # (str) how H(t,t-long) is obtained: cascade (paper: product of short H's)
+  # long_mode, chosen from `python -m pipeline.bench motion` real_texture (12 sequences x 15 frames, 1360x765 real
+  # stills with known homographies and real vehicles, seed 0, 2 shared CPUs; docs/online-frontend.md):
+  #   ORB cascade: recall 0.892, false background 2.9e-3, 18.9 ms/frame | direct: 0.883, 7.5e-4, 21.0 ms (1.11x)
+  #   ORB refine:  recall 0.915, false background 6.2e-6, 26.9 ms/frame (1.42x) | offline SIFT: 0.915, 1.7e-7, 522 ms
+  # refine matches the offline masks' recall and cuts the cascade's false background 470x within the 1.5x cost
+  # budget; it still has 37x offline's false background (one textureless plane), so the goal is not fully met.
+  # The paper profile keeps cascade (conf/experiment/paper.yaml).
+  long_mode: refine            # (str) how H(t,t-long) is obtained: cascade (paper: product of short H's) | direct (match t-long's kept features) | refine (cascade corrected by tracking t-long's keypoints)
   refine_radius_px: 8.0        # (float) long_mode=refine: largest correction of a tracked point to the cascade's prediction
   refine_reproj_px: 0.5        # (float) long_mode=refine: RANSAC threshold of the tracked (sub-pixel) points; 1 px let clusters bend H
