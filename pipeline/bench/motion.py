@@ -358,8 +358,8 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
         "masks stage adds reading, hashing and decoding the JPEG and writing three PNGs.",
         "The online front-end times take BGR frames (grey conversion included), one ORB detection per frame on one "
         "pyramid level (masks.online.orb_levels=1), in each long mode; the long part is the front end's own long_ms "
-        "(the 3x3 product for cascade, a second descriptor match + RANSAC for direct, the product + Lucas-Kanade "
-        "tracking of t-5's keypoints + RANSAC for refine). The fixed costs (two warps of the image and of the valid "
+        "(the 3x3 product for cascade, a second descriptor match + RANSAC for direct, two Lucas-Kanade passes of "
+        "t-5's keypoints into t and t-1 + RANSAC for refine). The fixed costs (two warps of the image and of the valid "
         "region, blur, morphology) dominate all three, which is why the ratio to a bare ORB detection is no longer "
         "a goal.",
         "real_texture times come from the same front ends on 1360x765 real-texture frames (processed at "

@@ -418,8 +418,10 @@ def judge(sources_doc: dict[str, dict]) -> dict[str, Any]:
         cost_ratio = s["ms_per_frame"] / casc["ms_per_frame"] if casc.get("ms_per_frame") else float("nan")
         g = {"false_background": bool(s["false_background"] <= fb_max), "recall": bool(s["recall"] >= rec_min),
              "cost": bool(cost_ratio <= GOAL_COST_RATIO), "cost_ratio_vs_cascade": cost_ratio,
+             # (offline with no false background at all: equal if this source has none either, else infinitely worse)
              "false_background_ratio_vs_offline": (s["false_background"] / off["false_background"]
-                                                   if off["false_background"] else float("inf"))}
+                                                   if off["false_background"]
+                                                   else (1.0 if s["false_background"] == 0 else float("inf")))}
         g["all"] = g["false_background"] and g["recall"] and g["cost"]
         s["goals"] = g
         if g["all"]:
@@ -445,7 +447,9 @@ def bench_real_texture(cfg: Any, sequences: int = DEFAULTS["sequences"], frames:
 
 
 def _fmt(v: Any, spec: str) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+    if isinstance(v, float) and np.isinf(v):
+        return "inf"
+    return "n/a" if v is None or (isinstance(v, float) and np.isnan(v)) else format(v, spec)
 
 
 def markdown(sources_doc: dict[str, dict], goal: dict[str, Any]) -> list[str]:
@@ -480,7 +484,7 @@ def markdown(sources_doc: dict[str, dict], goal: dict[str, Any]) -> list[str]:
         long_part = f" ({_fmt(s.get('long_ms'), '.2f')})" if "long_ms" in s else ""
         L.append(f"| `{name}` | {_fmt(s['recall'], '.3f')} | " + " | ".join(cells)
                  + f" | {_fmt(s['false_background'], '.2e')} | "
-                 f"{_fmt(g['false_background_ratio_vs_offline'], '.2f') + 'x' if g else ''} | "
+                 f"{_fmt(g['false_background_ratio_vs_offline'], '.3g') + 'x' if g else ''} | "
                  f"{_fmt(ms, '.1f') + long_part if ms is not None else ''} | "
                  f"{_fmt(g['cost_ratio_vs_cascade'], '.2f') + 'x' if g else ''} | {verdict} |")
     b = goal.get("bounds") or {}

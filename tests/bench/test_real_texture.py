@@ -163,3 +163,15 @@ def test_real_stills_load_and_one_small_sequence(smoke_cfg):
                               only=["online_orb_refine"])
     assert doc["setup"]["planes"] == [planes[-1][0]]
     assert doc["sources"]["online_orb_refine"]["frames"] == 2
+
+
+def test_judge_when_the_offline_masks_have_no_false_background():
+    base = {"recall_by_speed": {}, "features": "orb", "ms_per_frame": 20.0}
+    src = {"offline_sift": {**base, "recall": 0.8, "false_background": 0.0, "features": "sift"},
+           "online_orb_cascade": {**base, "recall": 0.8, "false_background": 1e-5, "long_mode": "cascade"},
+           "online_orb_refine": {**base, "recall": 0.8, "false_background": 0.0, "long_mode": "refine"}}
+    goal = rt.judge(src)
+    assert goal["met_by"] == ["online_orb_refine"]
+    assert src["online_orb_refine"]["goals"]["false_background_ratio_vs_offline"] == 1.0
+    goal["setup"] = {}
+    assert "| inf" in "\n".join(rt.markdown(src, goal))
