@@ -27,7 +27,7 @@ online:                        # (dict) online front end (pipeline.stream, laten
   # long_mode, chosen from `python -m pipeline.bench motion` real_texture (12 sequences x 15 frames, 1360x765 real
   # stills with known homographies and real vehicles, seed 0, 2 shared CPUs; docs/online-frontend.md):
   #   ORB cascade: recall 0.892, false background 2.9e-3, 18.9 ms/frame | direct: 0.883, 7.5e-4, 21.0 ms (1.11x)
-  #   ORB refine:  recall 0.915, false background 6.2e-6, 26.9 ms/frame (1.42x) | offline SIFT: 0.915, 1.7e-7, 522 ms
+  #   ORB refine:  recall 0.915, false background 6.2e-6, 26.9 ms (1.42x; 1.78x in a loaded run) | offline SIFT: 0.915, 1.7e-7
   # refine matches the offline masks' recall and cuts the cascade's false background 470x within the 1.5x cost
   # budget; it still has 37x offline's false background (one textureless plane), so the goal is not fully met.
   # The paper profile keeps cascade (conf/experiment/paper.yaml).
