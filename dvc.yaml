@@ -378,6 +378,8 @@ stages:
       - evaluate
       - export.latency_dir
       - track
+      - masks.online.features   # the asymmetric table's row labels (detector, serving long mode)
+      - masks.online.long_mode
     outs:
       - reports/tables.md:
           cache: false

@@ -70,7 +70,9 @@ masks:
     max_features: 500
     orb_levels: 1
     window: 5
-    long_mode: cascade
+    long_mode: refine
+    refine_radius_px: 8.0
+    refine_reproj_px: 0.5
 model:
   mga_hidden: 16
 train:
@@ -192,6 +194,8 @@ evaluate:
   - dual_mga
   online_modes:
   - cascade
+  - direct
+  - refine
   qualitative_frames: 3
   qualitative_conf: 0.25
   qualitative_match_iou: 0.5

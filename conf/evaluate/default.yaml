@@ -9,7 +9,7 @@ motion_state_dir: data/motion_state  # (str) motion_state output: <dir>/<split>.
 motion_threshold_px_per_frame: 0.5   # (float) real data: a box moves when its own speed (camera motion removed) exceeds this
 split_recall_conf: 0.25        # (float) confidence of the recall_moving / recall_static operating point (predict default)
 online_variants: [dual_mga]    # (list[str]) runs of dual-mask variants also scored on the online front end's val masks
-online_modes: [cascade]        # (list[str]) long-interval modes of the online front end measured (masks.online.long_mode)
+online_modes: [cascade, direct, refine]  # (list[str]) long-interval modes of the online front end measured, each its own online_masks + evaluate_online stage (masks.online.long_mode)
 qualitative_frames: 3          # (int) val images whose detections evaluate keeps for Fig. 4 (evenly spread, not picked)
 qualitative_conf: 0.25         # (float) confidence floor of those detections (ultralytics' predict default)
 qualitative_match_iou: 0.5     # (float) Fig. 4: a detection of both models = class-agnostic IoU >= this
