@@ -27,7 +27,9 @@ imgsz, weights, profile, frame_size, sequences, hardware, versions, the overhead
     {"schema": 1, "variant": "dual_mga", "backend": "onnxruntime", "device": "cpu", "channels": 4,
      "imgsz": [h, w], "weights": "models/export/dual_mga/model.onnx", "profile": "smoke",
      "frames": 40, "warmup": 5, "frame_size": [w, h], "sequences": [...],
-     "frontend_orb_ms": {...},        # online ORB cascade (counted in end_to_end for 4-channel variants only)
+     "frontend_orb_ms": {...},        # online ORB front end, the serving masks.online.long_mode (counted in
+                                      # end_to_end for 4-channel variants only)
+     "frontend_orb_<mode>_ms": {...}, # the same front end with each long mode (cascade | direct | refine)
      "frontend_sift_ms": {...},       # offline-style SIFT front end (for the paper's 135.27 ms comparison)
      "preprocess_ms": {...},          # channel-aware letterbox + normalisation
      "detector_ms": {...},            # the network on this backend (incl. host<->device copies)
@@ -158,7 +160,12 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     if not frames:
         raise DataError(f"{contracts.manifest_path(cfg.data.interim_dir, 'val')}: no frames")
     long = int(cfg.masks.intervals.long)
+    from pipeline.motion.frontend import LONG_MODES
+
+    serving = str(cfg.masks.online.long_mode)
     orb, sift = make_frontend(cfg, "online", features="orb"), make_frontend(cfg, "offline")
+    # The other long-interval modes, timed on the same frames (their masks are not fed to the detectors).
+    others = {m: make_frontend(cfg, "online", features="orb", long_mode=m) for m in LONG_MODES if m != serving}
     images: dict[Path, np.ndarray] = {}
     plan = list(schedule(frames, long, int(e.latency_warmup), int(e.latency_frames)))
     for f, _, _ in plan:  # decode once, before timing
@@ -167,7 +174,8 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
             if img is None:
                 raise DataError(f"{f.image}: unreadable frame (listed in the val manifest)")
             images[f.image] = img
-    rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": []}
+    rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": [],
+                                   **{f"frontend_orb_{m}_ms": [] for m in LONG_MODES}}
     per: dict[tuple[str, str], dict[str, list[float]]] = {
         k: {"preprocess_ms": [], "detector_ms": [], "postprocess_ms": [], "end_to_end_ms": []} for k in keys}
     conf, iou, max_det = float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det)
@@ -180,18 +188,26 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     for f, new, timed in tqdm(plan, desc="latency: front ends", unit="frame", disable=None):
         img = images[f.image]
         if new:
-            orb.reset(stream_id("val", f.sequence))
-            sift.reset(stream_id("val", f.sequence))
+            for fe in (orb, sift, *others.values()):
+                fe.reset(stream_id("val", f.sequence))
         t0 = time.perf_counter()
         res = orb.push(img, f.frame)
         t1 = time.perf_counter()
         sift.push(img, f.frame)
         t2 = time.perf_counter()
+        other_ms = {}
+        for m, fe in others.items():
+            t3 = time.perf_counter()
+            fe.push(img, f.frame)
+            other_ms[m] = 1e3 * (time.perf_counter() - t3)
         masks.append({k: getattr(res.masks, k) for k in kinds})
         orb_ms.append(1e3 * (t1 - t0))
         if timed:
             rec["frontend_orb_ms"].append(1e3 * (t1 - t0))
             rec["frontend_sift_ms"].append(1e3 * (t2 - t1))
+            rec[f"frontend_orb_{serving}_ms"].append(1e3 * (t1 - t0))
+            for m, ms in other_ms.items():
+                rec[f"frontend_orb_{m}_ms"].append(ms)
     # Pass 2, one per backend (so one runtime's idle threads never compete with another's): every variant on the
     # same frame, in an order that alternates every frame.
     for backend in dict.fromkeys(b for _, b in keys):
@@ -227,6 +243,7 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
             "frames": int(e2e.size), "warmup": int(e.latency_warmup), "frame_size": [first.shape[1], first.shape[0]],
             "sequences": seqs,
             "frontend_orb_ms": stats(rec["frontend_orb_ms"]), "frontend_sift_ms": stats(rec["frontend_sift_ms"]),
+            **{f"frontend_orb_{m}_ms": stats(rec[f"frontend_orb_{m}_ms"]) for m in LONG_MODES},
             **{s: stats(p[s]) for s in ("preprocess_ms", "detector_ms", "postprocess_ms", "end_to_end_ms")},
             "fps": {"median": round(1e3 / float(np.median(e2e)), 2),
                     "p95": round(1e3 / float(np.percentile(e2e, 95)), 2),

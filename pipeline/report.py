@@ -293,6 +293,16 @@ def table_latency(latency: Sequence[Mapping[str, Any]]) -> str:
             ms = _latency_value(doc, p.key)
             cells.append("–" if not ms else f"{ms:.2f} ({1000.0 / ms:.1f})")
         rows.append([p.label, *cells, f"{p.ms:.2f}", _fmt(p.fps)])
+    # the online front end per long-interval mode (pipeline.latency times every mode on the same frames)
+    modes = dict.fromkeys(k[len("frontend_orb_"):-len("_ms")] for d in latency for k in d
+                          if k.startswith("frontend_orb_") and k.endswith("_ms"))
+    for mode in modes:
+        cells = []
+        for doc in latency:
+            ms = _latency_value(doc, f"frontend_orb_{mode}_ms")
+            cells.append("–" if not ms else f"{ms:.2f} ({1000.0 / ms:.1f})")
+        if any(c != "–" for c in cells):
+            rows.append([f"Front end, ORB, long mode `{mode}`", *cells, "", ""])
     return _table(header, rows)
 
 
@@ -445,7 +455,7 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
     else:
         parts += [f"> **Paper**: {paper.LATENCY_HARDWARE}.", "",
                   _table(["Component", "ms (ours)", "ms (paper)", "FPS (paper)"],
-                         [[p.label, "*latency stage has not run (no `reports/latency/*.json`)*", f"{p.ms:.2f}",
+                         [[p.label, "*latency stage has not run (no `reports/latency/metrics/*.json`)*", f"{p.ms:.2f}",
                            _fmt(p.fps)] for p in paper.LATENCY]), ""]
     parts += ["## Tracking (beyond the paper)", "", header_line(ctx, "none: the paper leaves tracking to future work"),
               "",

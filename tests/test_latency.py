@@ -36,10 +36,12 @@ def test_latency_files_and_schema(records) -> None:
         r = by_file[p.name]
         assert r["schema"] == 2 and r["frames"] == cfg.export.latency_frames
         for k in ("frontend_orb_ms", "frontend_sift_ms", "preprocess_ms", "detector_ms", "postprocess_ms",
-                  "end_to_end_ms"):
+                  "end_to_end_ms", "frontend_orb_cascade_ms", "frontend_orb_direct_ms", "frontend_orb_refine_ms"):
             assert set(r[k]) == {"median", "p95", "mean"} and r[k]["median"] > 0, (p.name, k)
             assert r[k]["p95"] >= r[k]["median"]
         assert r["fps"]["median"] == pytest.approx(1000 / r["end_to_end_ms"]["median"], rel=1e-2)
+        serving = r[f"frontend_orb_{cfg.masks.online.long_mode}_ms"]
+        assert serving == r["frontend_orb_ms"]  # the serving mode's column is the front end the detectors got
         assert r["hardware"]["cpu_threads"] >= 1 and r["hardware"]["cpu"]
         assert r["versions"]["onnxruntime"] and r["versions"]["torch"]
 

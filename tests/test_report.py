@@ -135,7 +135,7 @@ def test_latency_table_uses_the_latency_files(tmp_path, smoke_cfg):
     numbers, info = contracts.split_latency({
         "schema": 1, "variant": "dual_mga", "backend": "onnxruntime", "hardware_label": "Test CPU",
         "hardware": {"cpu": "Test CPU"}, "detector_ms": ms(20.0), "frontend_orb_ms": ms(10.0),
-        "frontend_sift_ms": ms(100.0), "end_to_end_ms": ms(31.25), "fps": {"median": 33.0, "mean": 32.5},
+        "frontend_sift_ms": ms(100.0), "frontend_orb_direct_ms": ms(12.5), "end_to_end_ms": ms(31.25), "fps": {"median": 33.0, "mean": 32.5},
         "mga_overhead": {"baseline": "rgb", "detector_ratio": 1.04, "end_to_end_ratio": 1.5}})
     (lat / "metrics" / "dual_mga-onnxruntime.json").write_text(json.dumps(numbers))
     (lat / "info" / "dual_mga-onnxruntime.json").write_text(json.dumps(info))
@@ -147,6 +147,7 @@ def test_latency_table_uses_the_latency_files(tmp_path, smoke_cfg):
     assert "| 20.00 (50.0) | 40.00 (25.0) | 13.87 |" in md  # detector: onnxruntime, torch, paper
     assert "| 31.25 (32.0) | – | 26.15 | 38.2 |" in md  # end to end (the torch file has none)
     assert "| 10.00 (100.0) |" in md and "| 100.00 (10.0) |" in md
+    assert "| Front end, ORB, long mode `direct` | 12.50 (80.0) | – |" in md
     assert "measured on Test CPU" in md
     assert "50.0 (onnxruntime, Test CPU)" in md  # Table I FPS prefers onnxruntime over torch
     assert "latency stage has not run" not in md
