@@ -111,7 +111,10 @@ def test_stream_track_ids_persist_across_frames(seq_env, tmp_path):
 
 def test_our_homography_makes_no_second_motion_estimate(seq_env, monkeypatch):
     """BoT-SORT with our H: ultralytics' GMC estimators and its optical flow are never called, our front end runs
-    once per frame; BoT-SORT with its own GMC calls its estimator every frame (so the count can fail)."""
+    once per frame (its own Lucas-Kanade in long mode `refine` is the one motion estimate, counted apart); BoT-SORT
+    with its own GMC calls its estimator every frame (so the count can fail)."""
+    import sys
+
     import cv2
     from ultralytics.trackers.utils import gmc as gmc_mod
 
@@ -129,7 +132,14 @@ def test_our_homography_makes_no_second_motion_estimate(seq_env, monkeypatch):
 
     for name in ("apply_sparseoptflow", "apply_features", "apply_ecc"):
         monkeypatch.setattr(gmc_mod.GMC, name, counting(name, getattr(gmc_mod.GMC, name)))
-    monkeypatch.setattr(cv2, "calcOpticalFlowPyrLK", counting("lk", cv2.calcOpticalFlowPyrLK))
+    lk = cv2.calcOpticalFlowPyrLK
+
+    def counting_lk(*a, **k):  # who calls: our front end (pipeline.motion) or anyone else
+        caller = sys._getframe(1).f_globals.get("__name__", "")
+        calls["lk_frontend" if caller.startswith("pipeline.motion") else "lk"] += 1
+        return lk(*a, **k)
+
+    monkeypatch.setattr(cv2, "calcOpticalFlowPyrLK", counting_lk)
     monkeypatch.setattr(OnlineFrontEnd, "push", counting("frontend", OnlineFrontEnd.push))
     n = len(seq.frames)
     for pipelined in (False, True):

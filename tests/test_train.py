@@ -6,40 +6,19 @@ import math
 import shutil
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
 
 from pipeline.config import ConfigError, DataError
-from pipeline.contracts import write_dataset_yaml
 from pipeline.train import train
 from pipeline.yolo.trainer import checkpoint_state
+from fixtures.tiny import write_packed as _write_packed
 
 IMGSZ = 64
 SMOKE_VARIANTS = ["rgb", "short_mga", "long_mga", "dual_concat", "dual_mga", "dual_mga_uniform_pad",
                   "dual_mga_identity_init"]
-
-
-def _write_packed(packed_dir: Path, kinds=("short", "long", "dual"), n_train: int = 4, n_val: int = 2) -> None:
-    """Tiny packed datasets (64x36 B,G,R,M PNGs with a bright box that 'moves' and its mask) for every mask kind."""
-    rng = np.random.default_rng(0)
-    for kind in kinds:
-        root = packed_dir / kind
-        for split, n in (("train", n_train), ("val", n_val)):
-            (root / "images" / split).mkdir(parents=True)
-            (root / "labels" / split).mkdir(parents=True)
-            for i in range(n):
-                im = np.zeros((36, 64, 4), np.uint8)
-                im[..., :3] = rng.integers(0, 120, (36, 64, 3), dtype=np.uint8)
-                x, y = 8 + 8 * i, 10
-                im[y : y + 12, x : x + 12, :3] = 230
-                im[y : y + 12, x : x + 12, 3] = 255
-                cv2.imwrite(str(root / "images" / split / f"s_{i:07d}.png"), im)
-                xc, yc = (x + 6) / 64, (y + 6) / 36
-                (root / "labels" / split / f"s_{i:07d}.txt").write_text(f"3 {xc:.6f} {yc:.6f} {12 / 64:.6f} {12 / 36:.6f}\n")
-        write_dataset_yaml(root, ["train", "val"])
 
 
 @pytest.fixture

@@ -29,6 +29,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ma.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     ma.add_argument("--sequences", type=int, default=6, help="generated 1344x756 sequences (default: %(default)s)")
     ma.add_argument("--frames", type=int, default=30, help="frames per sequence (default: %(default)s)")
+    th = sub.add_parser("threads", help="a whole CPU training run: every core vs ultralytics' cpu_count - 1 threads")
+    th.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    th.add_argument("--run", default="rgb", help="run of ablation.runs to train (default: %(default)s)")
+    th.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -47,6 +51,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.scale import bench_masks_scale
 
         bench_masks_scale(cfg, Path(args.out), args.sequences, args.frames)
+    elif args.what == "threads":
+        from pipeline.bench.threads import bench_threads
+
+        bench_threads(cfg, Path(args.out), args.run, args.epochs)
     elif args.what == "stream":
         from pipeline.bench.stream import bench
 

@@ -1,0 +1,78 @@
+"""``python -m pipeline.bench threads``: one whole demo training run with torch on every core against one thread
+less (ultralytics' own choice on CPU: ``select_device`` sets ``cpu_count - 1`` threads), in one run.
+
+    python -m pipeline.bench threads [--run rgb] [--epochs 0]
+
+Trains run ``--run`` of the params (the train stage itself, ``python -m pipeline.train`` in a subprocess, on the
+packed data of ``data.packed_dir``: run ``dvc repro pack`` first) twice into temporary folders: ``train.cpu_threads``
+= ``cpu_count - 1``, then 0 (every core). ``--epochs`` shortens both (0 = the profile's). The faster setting is what
+``train.cpu_threads`` should be. Results to ``reports/bench/threads.{json,md}``.
+"""
+from __future__ import annotations
+
+import datetime as dt
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from pipeline.env import cpu_model
+from pipeline.io import atomic_write_json, atomic_write_text
+
+log = logging.getLogger(__name__)
+
+
+def time_training(cfg: Any, run: str, threads: int, out_dir: Path, epochs: int) -> float:
+    """Wall seconds of ``python -m pipeline.train --run run`` with ``train.cpu_threads=threads`` into ``out_dir``."""
+    c = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    c.train.cpu_threads, c.train.out_dir = int(threads), str(out_dir)
+    if epochs:
+        c.train.epochs = int(epochs)
+    params = out_dir.parent / f"params_{out_dir.name}.yaml"
+    OmegaConf.save(c, params)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pipeline.train", "--params", str(params), "--run", run],
+                          capture_output=True, text=True)
+    if proc.returncode:
+        raise RuntimeError(f"pipeline.train failed ({proc.returncode}): {proc.stderr[-3000:]}")
+    return time.perf_counter() - t0
+
+
+def bench_threads(cfg: Any, out: Path, run: str = "rgb", epochs: int = 0) -> dict:
+    """Run the benchmark (see the module docstring) and write threads.{json,md} under ``out``."""
+    n = os.cpu_count() or 1
+    doc: dict[str, Any] = {"machine": {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
+                                       "cpus": n, "loadavg_1min_start": os.getloadavg()[0]},
+                           "run": run, "profile": str(cfg.get("profile", "")),
+                           "epochs": int(epochs or cfg.train.epochs), "imgsz": int(cfg.train.imgsz),
+                           "batch": int(cfg.train.batch)}
+    with tempfile.TemporaryDirectory(prefix="bench_threads_") as td:
+        fewer = max(n - 1, 1)
+        log.info("training %s with %d torch thread(s)", run, fewer)
+        t_fewer = time_training(cfg, run, fewer, Path(td) / "fewer", epochs)
+        log.info("training %s with every core (%d threads)", run, n)
+        t_all = time_training(cfg, run, 0, Path(td) / "all", epochs)
+    doc.update({"threads_ultralytics_default": fewer, "seconds_ultralytics_default": round(t_fewer, 1),
+                "threads_all": n, "seconds_all": round(t_all, 1), "speedup_all_cores": round(t_fewer / t_all, 3),
+                "faster": "all cores (train.cpu_threads: 0)" if t_all < t_fewer else f"{fewer} threads"})
+    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "threads.json", doc)
+    m = doc["machine"]
+    atomic_write_text(out / "threads.md", "\n".join([
+        f"# CPU training threads ({m['date']})", "",
+        f"Machine: {m['cpu']} ({n} logical CPUs); 1-min load average {m['loadavg_1min_start']:.1f} at the start, "
+        f"{m['loadavg_1min_end']:.1f} at the end. Run `{run}` of the `{doc['profile']}` profile, {doc['epochs']} "
+        f"epochs at {doc['imgsz']} px, batch {doc['batch']}: the whole train stage, measured in one run of "
+        "`python -m pipeline.bench threads`.", "",
+        "| torch threads | seconds |", "|---|---|",
+        f"| {fewer} (ultralytics' choice: cpu_count - 1) | {t_fewer:.1f} |",
+        f"| {n} (every core, `train.cpu_threads: 0`) | {t_all:.1f} |", "",
+        f"Every core is {doc['speedup_all_cores']:.2f}x as fast; faster: {doc['faster']}.", ""]))
+    return doc
