@@ -14,6 +14,8 @@ from typing import Any, Callable, Sequence
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
+from pipeline.io import OutputError
+
 PARAMS_FILE = "params.yaml"
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 log = logging.getLogger("pipeline")
@@ -50,9 +52,19 @@ def _check_override(item: str) -> None:
             f"`python -m pipeline.compose {item}` (rewrites params.yaml) or `dvc exp run -S {item}`, then the stage")
 
 
-def validate_params(cfg: DictConfig, where: str = PARAMS_FILE) -> DictConfig:
+def _source(key: str, where: str, overrides: Sequence[str]) -> str:
+    """Where the value of ``key`` came from: the command-line override that set it (or a parent of it), else ``where``."""
+    for item in reversed(overrides):  # the last override of a key wins
+        k = item.split("=", 1)[0]
+        if key == k or key.startswith(k + ".") or key.startswith(k + "["):
+            return f"override {item!r}"
+    return where
+
+
+def validate_params(cfg: DictConfig, where: str = PARAMS_FILE, overrides: Sequence[str] = ()) -> DictConfig:
     """``cfg`` checked against :mod:`pipeline.schema`: types (converted where lossless), missing keys, unknown keys
-    and the keys with a fixed set of values. Every problem is a one-line :class:`ConfigError` naming the key."""
+    and the keys with a fixed set of values. Every problem is a one-line :class:`ConfigError` naming the key, and
+    the command-line override (of ``overrides``) when the value came from one, else the file ``where``."""
     from omegaconf.errors import OmegaConfBaseException
 
     from pipeline.schema import CHOICES, Params
@@ -62,14 +74,15 @@ def validate_params(cfg: DictConfig, where: str = PARAMS_FILE) -> DictConfig:
     except OmegaConfBaseException as exc:
         key = getattr(exc, "full_key", None) or "?"
         msg = str(getattr(exc, "msg", None) or exc).splitlines()[0]
-        raise ConfigError(f"{where}: {key}: {msg} (the types are in pipeline/schema.py and the conf/ comments)") from None
+        raise ConfigError(f"{_source(key, where, overrides)}: {key}: {msg} (the types are in pipeline/schema.py and "
+                          "the conf/ comments)") from None
     missing = sorted(OmegaConf.missing_keys(typed))
     if missing:
         raise ConfigError(f"{where}: missing keys {missing}; recompose it with `python -m pipeline.compose`")
     for pattern, allowed in CHOICES.items():
         for key, value in _expand(typed, pattern):
             if value not in allowed:
-                raise ConfigError(f"{where}: {key}: {value!r} is not one of {list(allowed)}")
+                raise ConfigError(f"{_source(key, where, overrides)}: {key}: {value!r} is not one of {list(allowed)}")
     variants = typed.ablation.variants
     for name, r in typed.ablation.runs.items():
         if r.variant not in variants:
@@ -127,7 +140,7 @@ def load_params(path: str | Path = PARAMS_FILE, overrides: Sequence[str] = ()) -
         except (ConfigKeyError, ConfigAttributeError) as exc:
             key = item.split("=", 1)[0]
             raise ConfigError(f"override {item!r}: no key {key!r} in {path} (misspelt? the keys live in conf/)") from exc
-    return validate_params(cfg, str(path))
+    return validate_params(cfg, str(path), overrides)
 
 
 def variant(cfg: DictConfig, name: str) -> DictConfig:
@@ -204,7 +217,7 @@ def run_stage(
     try:
         cfg = load_params(args.params, args.overrides)
         run(cfg, **kwargs)
-    except (ConfigError, DataError) as exc:
+    except (ConfigError, DataError, OutputError) as exc:
         log.error("%s", exc)
         return 2
     return 0

@@ -12,7 +12,10 @@ short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``):
 - ``<out_dir>/{short,long,dual}/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless;
 - ``<out_dir>/stats/<split>/<seq>.json``: per frame and interval: ok/failed, reason, inliers, matches, mean
   inlier reprojection error (px at processing resolution) and H (at processing resolution, ``proc_size``);
-- ``<out_dir>/fingerprint.json`` (what the masks depend on) and ``<out_dir>/summary.json`` (totals).
+- ``<out_dir>/fingerprint.json`` (what the masks depend on) and ``<out_dir>/summary.json`` (totals and failed
+  pairs: only what the inputs decide, so a rerun on the same inputs writes the same bytes and DVC's hash holds);
+- ``<out_dir>.run.json`` beside the folder, not a stage output: what this run did (frames computed or already
+  done, seconds per sequence).
 
 A frame with no t-k (sequence start, a gap in the numbers), a failed pair (textureless frame, too few inliers,
 degenerate H) or a reference of another size (``size_mismatch``) gets a zero mask for that interval, hence a
@@ -39,8 +42,13 @@ every mask parameter, the seed, the code version and OpenCV's version; when it d
 outputs are wiped and recomputed. Within a fingerprint, a frame is done when its three PNGs exist and its stats
 entry records the same input key (a digest of the bytes of frames t, t-short and t-long and the interval
 layout), so a rerun after a kill recomputes only unfinished frames (online mode: every frame of a sequence with an unfinished
-frame, since the cascade needs its history), and regenerated input frames are recomputed.
-Splits, sequences and frames that are no longer in the manifest are removed.
+frame, since the cascade needs its history), and regenerated input frames are recomputed (file by file).
+Splits, sequences and frames that are no longer in the manifest are removed once the run is complete.
+
+A recompute never deletes first: when the fingerprint changed, the new masks are computed in a staging folder
+beside ``out_dir`` (``.<name>.next``, itself resumable) and swapped in only when complete, so a failed or killed
+recompute leaves the old masks as they were. An output that cannot be written (no permission, a full disk,
+``out_dir`` naming a file) is one line naming the path (:class:`pipeline.io.OutputError`), exit 2.
 
 Resolution: ``masks.max_side`` (default 1344) bounds the processing size; larger frames are area-downscaled,
 the masks computed there and resized back to the frame size (nearest). 1344 is VisDrone-VID's common frame width
@@ -50,9 +58,11 @@ tuned at this scale.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import logging
+import os
 import shutil
 import time
 from contextlib import contextmanager
@@ -70,7 +80,7 @@ from pipeline.contracts import MASK_KINDS as KINDS
 from pipeline.contracts import FrameRow, mask_path
 from pipeline.contracts import mask_stats_path as stats_path
 from pipeline.frontends import frontend_params, stream_id
-from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp
+from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp, ensure_dir, output_error
 from pipeline.motion.frontend import MODES, FrontEndParams, build_frontend
 from pipeline.motion.gmc import HomographyResult, single_thread_opencv
 
@@ -257,26 +267,66 @@ def _prune(out: Path, manifests: dict[str, dict[str, list[FrameRow]]]) -> int:
     return removed
 
 
-def prepare_output(out: Path, params: StageParams) -> None:
-    """Wipe the outputs of another fingerprint, remove temporaries of a killed run, write the fingerprint."""
-    fp = params.fingerprint()
-    fp_file = out / "fingerprint.json"
+def _fingerprint_hash(folder: Path) -> Optional[str]:
     try:
-        old = json.loads(fp_file.read_text()).get("hash")
-    except (OSError, ValueError):
-        old = None
-    if old != fp["hash"]:
-        wiped = [d for d in (*KINDS, "stats") if (out / d).exists()]
-        if wiped:
-            log.info("mask parameters changed (fingerprint %s -> %s): removing %s", old, fp["hash"], wiped)
-        for d in wiped:
-            shutil.rmtree(out / d)
-        (out / "summary.json").unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
-    n = clean_stale_tmp(out)
+        return json.loads((folder / "fingerprint.json").read_text()).get("hash")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def staging_dir(out: Path) -> Path:
+    """Where a recompute of another fingerprint is written before it replaces ``out`` (beside it: one rename)."""
+    return out.parent / f".{out.name}.next"
+
+
+def run_info_path(out: Path) -> Path:
+    """The run's record (computed/skipped frames, seconds): beside ``out``, not in the DVC output."""
+    return out.parent / f"{out.name}.run.json"
+
+
+def prepare_output(out: Path, params: StageParams) -> Path:
+    """The folder to compute in, with the current fingerprint written and temporaries of a killed run removed.
+
+    ``out`` itself when it holds this fingerprint's masks (resume) or none; otherwise the staging folder
+    (:func:`staging_dir`, resumed when a killed recompute of this fingerprint left one), so the old masks stay
+    in place until :func:`commit_output` swaps the complete new ones in.
+    """
+    fp = params.fingerprint()
+    stage, old = staging_dir(out), out.parent / f".{out.name}.old"
+    if not out.exists() and old.exists():  # killed between the two renames of commit_output
+        os.replace(old, out)
+    if out.exists() and not out.is_dir():
+        raise output_error(out, NotADirectoryError(errno.ENOTDIR, "not a directory", str(out)))
+    current = _fingerprint_hash(out)
+    has_masks = any((out / d).exists() for d in (*KINDS, "stats"))
+    work = out if current == fp["hash"] or not has_masks else stage
+    if stage.exists() and (work == out or _fingerprint_hash(stage) != fp["hash"]):
+        shutil.rmtree(stage)  # a staging folder of yet another fingerprint
+    if work == stage:
+        log.info("mask parameters changed (fingerprint %s -> %s): computing in %s; %s stays as it is until the "
+                 "new masks are complete", current, fp["hash"], stage, out)
+    ensure_dir(work)
+    n = clean_stale_tmp(work)
     if n:
         log.info("removed %d temporary files of an interrupted run", n)
-    atomic_write_json(fp_file, fp)
+    atomic_write_json(work / "fingerprint.json", fp)
+    return work
+
+
+def commit_output(work: Path, out: Path) -> None:
+    """Swap a complete staging folder ``work`` in place of ``out`` (nothing to do when they are the same)."""
+    if work == out:
+        return
+    old = out.parent / f".{out.name}.old"
+    if old.exists():
+        shutil.rmtree(old)
+    try:
+        os.replace(out, old)
+        os.replace(work, out)
+    except OSError as exc:
+        raise output_error(out, exc) from None
+    shutil.rmtree(old, ignore_errors=True)
+    log.info("replaced the masks of the previous fingerprint in %s", out)
 
 
 @contextmanager
@@ -333,31 +383,35 @@ def run_jobs(jobs: Sequence[SeqJob], params: StageParams, n_jobs: int, backend: 
 
 
 def run(cfg: DictConfig) -> dict:
-    """The stage: masks for every frame of every split in ``data.splits``; returns the summary."""
+    """The stage: masks for every frame of every split in ``data.splits``; returns the summary and the run's record."""
     params = params_from_cfg(cfg)
     out = Path(cfg.masks.out_dir)
     interim = Path(cfg.data.interim_dir)
     manifests = {split: contracts.by_sequence(contracts.read_manifest(interim, split)) for split in cfg.data.splits}
-    prepare_output(out, params)
-    removed = _prune(out, manifests)
-    if removed:
-        log.info("removed %d stale mask files/folders (not in the manifests)", removed)
-    jobs = [SeqJob(split, seq, tuple(rows), str(out)) for split, seqs in manifests.items()
+    work = prepare_output(out, params)
+    jobs = [SeqJob(split, seq, tuple(rows), str(work)) for split, seqs in manifests.items()
             for seq, rows in seqs.items()]
     n_jobs = int(cfg.masks.n_jobs)
     log.info("masks (%s): %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", params.mode, len(jobs),
              sum(len(j.frames) for j in jobs), n_jobs, cfg.masks.backend, params.fingerprint()["hash"])
     results = run_jobs(jobs, params, n_jobs, str(cfg.masks.backend), cfg.masks.dask_scheduler)
-    summary = {"fingerprint": params.fingerprint()["hash"],
-               "frames": sum(r["frames"] for r in results), "computed": sum(r["computed"] for r in results),
-               "skipped": sum(r["skipped"] for r in results),
+    removed = _prune(work, manifests)  # after the jobs: a failed run removes nothing
+    if removed:
+        log.info("removed %d stale mask files/folders (not in the manifests)", removed)
+    # summary.json is a DVC output: only what the inputs decide; what this run did goes to the run record
+    summary = {"fingerprint": params.fingerprint()["hash"], "frames": sum(r["frames"] for r in results),
                "failed_pairs": {k: sum(r["failed_pairs"][k] for r in results) for k in ("short", "long")},
-               "sequences": [{k: v for k, v in r.items() if k != "frame_ms"} for r in results]}
-    atomic_write_json(out / "summary.json", summary)
-    log.info("masks: %d frames (%d computed, %d already done), failed pairs short=%d long=%d -> %s",
-             summary["frames"], summary["computed"], summary["skipped"], summary["failed_pairs"]["short"],
-             summary["failed_pairs"]["long"], out)
-    return summary
+               "sequences": [{k: r[k] for k in ("split", "sequence", "frames", "failed_pairs")} for r in results]}
+    atomic_write_json(work / "summary.json", summary)
+    commit_output(work, out)
+    info = {"fingerprint": summary["fingerprint"], "computed": sum(r["computed"] for r in results),
+            "skipped": sum(r["skipped"] for r in results),
+            "sequences": [{k: r[k] for k in ("split", "sequence", "computed", "skipped", "seconds")} for r in results]}
+    atomic_write_json(run_info_path(out), info)
+    log.info("masks: %d frames (%d computed, %d already done), failed pairs short=%d long=%d -> %s (run record %s)",
+             summary["frames"], info["computed"], info["skipped"], summary["failed_pairs"]["short"],
+             summary["failed_pairs"]["long"], out, run_info_path(out))
+    return {**summary, "computed": info["computed"], "skipped": info["skipped"]}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

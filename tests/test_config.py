@@ -107,6 +107,21 @@ def test_wrong_type_and_group_switch_are_one_clear_line(tmp_path, caplog):
     assert masks_main(["--params", str(p), "experiment=paper"]) == 2
 
 
+def test_cli_values_are_reported_as_cli_values(tmp_path):
+    """Issue 21.3: a bad value given on the command line names the override; one in the file names the file."""
+    p = tmp_path / "params.yaml"
+    p.write_text(compose_params(["experiment=smoke"]))
+    with pytest.raises(ConfigError, match=r"^override 'train\.epochs=abc': train\.epochs: Value 'abc'"):
+        load_params(p, ["train.epochs=abc"])
+    with pytest.raises(ConfigError, match=r"^override 'masks\.mode=fast': masks\.mode: 'fast' is not one of"):
+        load_params(p, ["masks.mode=fast"])
+    with pytest.raises(ConfigError, match=r"^override 'train=\{epochs: abc\}'"):
+        load_params(p, ["train={epochs: abc}"])
+    p.write_text(p.read_text().replace("mode: offline", "mode: fast", 1))
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(p))}: masks\.mode: 'fast'"):
+        load_params(p, ["train.epochs=3"])
+
+
 def test_load_params_struct_mode(tmp_path):
     p = tmp_path / "params.yaml"
     p.write_text(compose_params(["experiment=smoke"]))

@@ -131,7 +131,7 @@ def test_resume_after_kill_recomputes_only_unfinished(stage, monkeypatch):
     assert run(cfg)["computed"] == 0
 
 
-def test_param_change_wipes_and_stale_files_are_pruned(stage):
+def test_param_change_recomputes_and_stale_files_are_pruned(stage):
     cfg, interim, raw = stage
     run(cfg)
     out = Path(cfg.masks.out_dir)
@@ -227,6 +227,114 @@ def test_cli(stage, tmp_path):
     assert masks_mod.main(["--params", str(params), "data.splits=[val]"]) == 0
     assert mask_path(cfg.masks.out_dir, "dual", "val", "v1", 7).is_file()
     assert masks_mod.main(["--params", str(params), "masks.tau_l=1"]) == 2
+
+
+def all_files(out: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+
+
+def test_rerun_writes_byte_identical_outputs(stage, tmp_path):
+    """Issue 22.3: every file of the DVC output (summary.json included) has the same bytes after a rerun from
+    scratch and after a resumed rerun; the run's timings go to the record beside the folder."""
+    cfg, _, _ = stage
+    out = Path(cfg.masks.out_dir)
+    run(cfg)
+    first = all_files(out)
+    assert "summary.json" in first and "seconds" not in first["summary.json"].decode()
+    info = json.loads(masks_mod.run_info_path(out).read_text())
+    assert info["computed"] == 21 and all("seconds" in s for s in info["sequences"])
+    import shutil
+    shutil.rmtree(out)
+    run(cfg)  # computed again from nothing: other timings, same bytes
+    assert all_files(out) == first
+    assert run(cfg)["computed"] == 0  # resumed: nothing computed, same bytes
+    assert all_files(out) == first
+    assert json.loads(masks_mod.run_info_path(out).read_text())["skipped"] == 21
+
+
+def test_failed_recompute_leaves_old_outputs(stage, monkeypatch):
+    """Issue 21.4: a recompute of another fingerprint that dies midway leaves the old outputs byte-identical; the
+    next run resumes the staged recompute and swaps it in whole."""
+    cfg, _, _ = stage
+    out = Path(cfg.masks.out_dir)
+    run(cfg)
+    old = all_files(out)
+    real = masks_mod.atomic_imwrite
+    calls = {"n": 0}
+
+    def dying(path, img, params=None):
+        calls["n"] += 1
+        if calls["n"] == 20:
+            raise OSError("disk went away")
+        return real(path, img, params)
+
+    monkeypatch.setattr(masks_mod, "atomic_imwrite", dying)
+    monkeypatch.setattr(masks_mod, "STATS_FLUSH_FRAMES", 2)
+    cfg.masks.tau_l = 30  # a mask parameter: a recompute
+    with pytest.raises(OSError):
+        run(cfg)
+    assert all_files(out) == old
+    assert masks_mod.staging_dir(out).is_dir()
+    monkeypatch.setattr(masks_mod, "atomic_imwrite", real)
+    s = run(cfg)
+    assert 0 < s["skipped"] < 21 and s["computed"] + s["skipped"] == 21  # resumed in the staging folder
+    assert not masks_mod.staging_dir(out).exists()
+    new = all_files(out)
+    assert new != old and json.loads(new["fingerprint.json"])["hash"] == s["fingerprint"]
+    cfg.masks.out_dir = str(out.parent / "fresh")
+    run(cfg)
+    assert all_files(Path(cfg.masks.out_dir)) == new  # the resumed recompute is the recompute from scratch
+
+
+def test_unwritable_full_or_file_output_is_one_line(stage, tmp_path, monkeypatch, caplog):
+    """Issue 21.3: no permission, a full disk, out_dir naming a file: one line naming the path, exit 2."""
+    import errno
+    import os
+
+    import pipeline.io as io_mod
+
+    cfg, _, _ = stage
+    cfg.data.splits = ["val"]
+    params = tmp_path / "params.yaml"
+
+    def check(out: str, needle: str, monkey: tuple | None = None) -> None:
+        cfg.masks.out_dir = out
+        OmegaConf.save(cfg, params)
+        caplog.clear()
+        with monkeypatch.context() as m:
+            if monkey:
+                m.setattr(*monkey)
+            assert masks_mod.main(["--params", str(params)]) == 2
+        errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
+        assert len(errors) == 1 and "\n" not in errors[0] and needle in errors[0], errors
+
+    def no_permission(dir=None, prefix="", suffix=""):
+        raise PermissionError(errno.EACCES, "Permission denied", os.path.join(dir, prefix + "x" + suffix))
+
+    check(str(tmp_path / "ro"), f"{tmp_path / 'ro'}", (io_mod.tempfile, "mkstemp", no_permission))
+    assert "permission denied" in caplog.text
+
+    real_fdopen = os.fdopen
+
+    class Full:
+        def __init__(self, fd, mode):
+            self.fh = real_fdopen(fd, mode)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    check(str(tmp_path / "full"), str(tmp_path / "full" / "fingerprint.json"), (io_mod.os, "fdopen", Full))
+    assert "no space left" in caplog.text and not list((tmp_path / "full").rglob("*.tmp"))
+
+    (tmp_path / "afile").write_text("x")
+    check(str(tmp_path / "afile"), f"{tmp_path / 'afile'}: is a file")
+    check(str(tmp_path / "afile" / "masks"), f"{tmp_path / 'afile'}: is a file")
 
 
 def test_dask_local_cluster_bit_identical(stage, tmp_path):
