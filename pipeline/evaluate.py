@@ -148,7 +148,32 @@ def load(cfg: Any, variant: str) -> tuple[Any, Any, Path, dict[str, Any]]:
     data = contracts.read_data_yaml(data_yaml)
     if int(data.get("channels", v.channels)) != int(v.channels):
         raise DataError(f"{data_yaml}: channels {data.get('channels')} but variant {variant} has channels {v.channels}")
-    return v, load_model(weights, v.arch), data_yaml, data
+    model = load_model(weights, v.arch)
+    check_channels(weights, int((getattr(model.model, "yaml", None) or {}).get("channels", v.channels)),
+                   int(v.channels), data_yaml, data)
+    return v, model, data_yaml, data
+
+
+def check_channels(weights: Path, model_channels: int, variant_channels: int, data_yaml: Path,
+                   data: dict[str, Any]) -> None:
+    """The channels the weights record against the variant's and the first val image's: a DataError naming the file
+    instead of a traceback from inside the network (a dual model fed colour-only images)."""
+    import cv2
+
+    if model_channels != variant_channels:
+        raise DataError(f"{weights}: the weights read {model_channels} channels but the variant has {variant_channels}; "
+                        f"retrain the run (`dvc repro train@{weights.parent.parent.name}`)")
+    val = data_yaml.parent / str(data.get("val", ""))
+    first = next((p for p in sorted(val.iterdir()) if p.suffix.lower() in (".png", ".jpg", ".jpeg")), None) \
+        if val.is_dir() else None
+    img = cv2.imread(str(first), cv2.IMREAD_UNCHANGED) if first is not None else None
+    if img is None:
+        return  # no readable val image: the validator reports the empty or unreadable set itself
+    have = 1 if img.ndim == 2 else int(img.shape[2])
+    if have < model_channels:
+        raise DataError(f"{first}: a {have}-channel image, but {weights} reads {model_channels} channels (colour + "
+                        f"motion mask); evaluate it on the packed masks set (`dvc repro pack`), or evaluate a "
+                        f"{have}-channel variant")
 
 
 def operating_point(cfg: Any) -> tuple[float, float, int]:

@@ -119,3 +119,44 @@ def test_crosscheck_agrees_on_a_model_that_detects(tmp_path, smoke_cfg):
     assert m["map50"] > 0.5, m["map50"]
     assert m["crosscheck_ok"], (m["map50"], m["coco_map50"], m["map50_95"], m["coco_map50_95"])
     assert abs(m["map50"] - m["coco_map50"]) <= 0.01 and abs(m["map50_95"] - m["coco_map50_95"]) <= 0.01
+
+
+def _untrained_run(cfg, run: str, images: int) -> None:
+    """An untrained checkpoint of ``run``'s variant and a run data.yaml whose val images have ``images`` channels."""
+    import copy
+
+    import cv2
+    import numpy as np
+    import torch
+    from omegaconf import OmegaConf
+    from ultralytics import __version__
+
+    from pipeline.yolo.model import build_model
+
+    v = OmegaConf.to_container(cfg.ablation.variants[cfg.ablation.runs[run].variant])
+    model = build_model(v, nc=10)
+    model.names = {i: f"c{i}" for i in range(10)}
+    weights = contracts.weights_path(cfg.train.out_dir, run)
+    weights.parent.mkdir(parents=True)
+    torch.save({"epoch": -1, "model": copy.deepcopy(model).half(), "ema": None,
+                "train_args": {"imgsz": 64, "task": "detect"}, "version": __version__}, weights)
+    val = weights.parent.parent / "images" / "val"
+    val.mkdir(parents=True)
+    cv2.imwrite(str(val / "a.png"), np.full((36, 64, images), 90, np.uint8))
+    (weights.parent.parent / "data.yaml").write_text(
+        f"train: images/val\nval: images/val\nnames: {[f'c{i}' for i in range(10)]}\nchannels: {v['channels']}\n"
+        f"pad_fill: {[114, 114, 114, 0][:v['channels']]}\n")
+
+
+@pytest.mark.parametrize("run", ["dual_mga", "dual_concat"])
+def test_dual_model_on_colour_images_is_one_line(tmp_path, smoke_cfg, monkeypatch, caplog, run):
+    """Issue 21.3: a 4-channel model given 3-channel images: one line naming the image, exit 2 (was a traceback)."""
+    from omegaconf import OmegaConf
+
+    _untrained_run(smoke_cfg, run, images=3)
+    params = tmp_path / "params.yaml"
+    OmegaConf.save(smoke_cfg, params)
+    assert main(["--params", str(params), "--variant", run]) == 2
+    errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
+    assert len(errors) == 1 and "\n" not in errors[0], errors
+    assert errors[0].startswith(str(tmp_path)) and "a.png: a 3-channel image" in errors[0] and "reads 4" in errors[0]
