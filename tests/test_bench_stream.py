@@ -14,4 +14,8 @@ def test_bench_stream_writes_both_fps_and_the_goal(tmp_path, smoke_cfg):
     assert abs(rec["goal_fps"] - goal) < 0.01 and rec["goal_met"] == (rec["pipelined_fps"] >= rec["goal_fps"])
     assert rec["standin"]["pipelined_fps"] > 0 and rec["threads"]["opencv"] == 1
     md = (tmp_path / "bench" / "stream.md").read_text()
-    assert "pipelined FPS" in md and ("met" in md)
+    verdict = "| met |" if rec["goal_met"] else "| **not met** |"  # the row states the measured verdict
+    assert "pipelined FPS" in md and md.count(verdict) == 1
+    other = "| **not met** |" if rec["goal_met"] else "| met |"
+    assert other not in md
+    assert md.startswith("# Stream benchmark (") and "Machine: " in md and "at the end" in md

@@ -24,10 +24,7 @@ Results to ``reports/bench/loader.{json,md}``.
 """
 from __future__ import annotations
 
-import datetime as dt
 import logging
-import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -37,8 +34,8 @@ import cv2
 import numpy as np
 
 from pipeline import contracts
-from pipeline.env import cpu_model, versions
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.bench.record import machine, machine_line, write_record
+from pipeline.env import versions
 
 log = logging.getLogger(__name__)
 
@@ -123,9 +120,7 @@ def bench_loader(out_dir: Path, n_images: int = 64, batches: int = 24, rounds: i
     from pipeline.yolo.data import train_loader
 
     t_all = time.perf_counter()
-    doc: dict[str, Any] = {"machine": {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
-                                       "cpus": os.cpu_count(), "python": platform.python_version(),
-                                       "loadavg_1min_start": os.getloadavg()[0], "versions": versions()},
+    doc: dict[str, Any] = {"machine": machine(versions=versions()),
                            "setup": {"imgsz": IMGSZ, "batch": BATCH, "workers": WORKERS, "images": n_images,
                                      "batches_per_round": batches, "rounds": rounds}, "goal": f">= {GOAL}"}
     with tempfile.TemporaryDirectory(prefix="bench_loader_") as td:
@@ -155,18 +150,14 @@ def bench_loader(out_dir: Path, n_images: int = 64, batches: int = 24, rounds: i
     best = max((k for k in ROWS if k != "jpeg_rgb_stock"), key=lambda k: doc["rows"][k]["images_per_s"])
     doc["fastest_4ch"] = best
     doc["seconds"] = round(time.perf_counter() - t_all, 1)
-    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out_dir / "loader.json", doc)
-    write_markdown(doc, out_dir / "loader.md")
-    return doc
+    return write_record(doc, out_dir, "loader", markdown)
 
 
-def write_markdown(doc: dict, path: Path) -> None:
+def markdown(doc: dict) -> list[str]:
+    """loader.md."""
     m = doc["machine"]
     L = [f"# Training dataloader benchmark ({m['date']})", "",
-         f"Machine: {m['cpu']} ({m['cpus']} logical CPUs); 1-min load average {m['loadavg_1min_start']:.1f} at the "
-         f"start, {m['loadavg_1min_end']:.1f} at the end. ultralytics' training dataloader, imgsz {IMGSZ}, batch "
+         f"{machine_line(m)} ultralytics' training dataloader, imgsz {IMGSZ}, batch "
          f"{BATCH}, workers {WORKERS}, mosaic and every training augmentation, {doc['setup']['images']} frames "
          f"(1344x756 packed to 640); medians of {doc['setup']['rounds']} alternating rounds of "
          f"{doc['setup']['batches_per_round']} batches, measured in one run of `python -m pipeline.bench loader`.", "",
@@ -179,4 +170,4 @@ def write_markdown(doc: dict, path: Path) -> None:
     L += ["", f"Goal: the 4-channel loader (`png4_level3`, what pack writes) at least {GOAL}x the stock one: "
           f"{doc['ratio_4ch_vs_stock']:.2f}, **{'met' if doc['goal_met'] else 'not met'}**. Fastest 4-channel "
           f"variant: `{doc['fastest_4ch']}`.", ""]
-    atomic_write_text(path, "\n".join(L))
+    return L

@@ -33,11 +33,8 @@ Frames: :func:`pipeline.scene.synthesize_sequence` at 640x360, 1344x756 and 2720
 """
 from __future__ import annotations
 
-import datetime as dt
 import json
 import logging
-import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -50,9 +47,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline import contracts
-from pipeline.env import cpu_model
+from pipeline.bench.record import machine, machine_line, write_record
 from pipeline.frontends import frontend_params, make_frontend
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.io import atomic_write_text
 from pipeline.motion.frontend import LONG_MODES
 
 log = logging.getLogger(__name__)
@@ -236,13 +233,15 @@ def _goal_met(key: str, value: float) -> bool:
 
 
 def write_markdown(doc: dict, path: Path) -> None:
+    """motion.md (:func:`markdown`) at ``path``."""
+    atomic_write_text(path, "\n".join(markdown(doc)) + "\n")
+
+
+def markdown(doc: dict) -> list[str]:
+    """motion.md."""
     L = [f"# Motion front-end benchmark ({doc['machine']['date']})", "",
-         f"Machine: {doc['machine']['cpu']} ({doc['machine']['cpus']} logical CPUs, shared), Python "
-         f"{doc['machine']['python']}, OpenCV {doc['machine']['opencv']}; 1-min load average "
-         f"{doc['machine'].get('loadavg_1min_start', float('nan')):.1f} at the start and "
-         f"{doc['machine'].get('loadavg_1min_end', float('nan')):.1f} at the end (a load above the CPU count means other "
-         "work shared the CPUs); "
-         "OpenCV pinned to 1 thread; medians over "
+         machine_line(doc["machine"], "a load above the CPU count means other work shared the CPUs")
+         + " OpenCV pinned to 1 thread; medians over "
          f"frames with both references. Synthetic frames from `{doc['generator']}`. Measured in one run of "
          "`python -m pipeline.bench motion`.", "",
          "| resolution | sift_detect_ms | offline_frontend_ms | offline_ratio (goal <= 1.6) | orb_detect_ms | "
@@ -302,7 +301,7 @@ def write_markdown(doc: dict, path: Path) -> None:
 
         L += [""] + markdown_lines(doc["stream"])
     L += ["", "## Notes", ""] + [f"- {n}" for n in doc["notes"]]
-    atomic_write_text(path, "\n".join(L) + "\n")
+    return L
 
 
 def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Optional[int] = None,
@@ -316,10 +315,7 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
 
     single_thread_opencv()
     t_all = time.perf_counter()
-    doc: dict[str, Any] = {"machine": {
-        "date": dt.datetime.now().isoformat(timespec="seconds"), "python": platform.python_version(),
-        "opencv": cv2.__version__, "cpus": os.cpu_count(), "cpu": cpu_model(),
-        "loadavg_1min_start": os.getloadavg()[0]},
+    doc: dict[str, Any] = {"machine": machine(opencv=cv2.__version__),
         "goals": {k: f"{op} {b}" for k, (op, b) in GOALS.items()}, "resolutions": {}}
     with tempfile.TemporaryDirectory(prefix="bench_motion_") as td:
         tmp = Path(td)
@@ -355,7 +351,6 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
     doc["parallel_speedup_2_jobs"] = doc["parallel"]["parallel_speedup_2_jobs"]
     doc["peak_rss_mb_per_worker"] = doc["rss"]["peak_rss_mb_per_worker"]
     doc["seconds"] = time.perf_counter() - t_all
-    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]  # other work on the shared cores skews the figures
     doc["notes"] = [
         "sift_detect_ms is measured at the processing resolution the stage uses (masks.max_side); at 1920x1080 the "
         "stage downscales to 1344 wide, so offline_ratio there compares like with like and the native-size SIFT "
@@ -375,8 +370,5 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
         "The 2 CPUs of this machine are shared with other work, so figures vary by some 10-30 % between runs; "
         "the ratios come from the same run.",
     ]
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out_dir / "motion.json", doc)
-    write_markdown(doc, out_dir / "motion.md")
-    log.info("wrote %s and %s (%.0f s)", out_dir / "motion.json", out_dir / "motion.md", doc["seconds"])
-    return doc
+    log.info("motion benchmark: %.0f s", doc["seconds"])
+    return write_record(doc, out_dir, "motion", markdown)

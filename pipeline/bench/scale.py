@@ -14,17 +14,14 @@ Results to ``reports/bench/masks.{json,md}``.
 """
 from __future__ import annotations
 
-import datetime as dt
 import logging
-import os
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 from pipeline.bench.motion import run_masks_stage, synthetic_frames, write_dataset
-from pipeline.env import cpu_model
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.bench.record import machine, machine_line, write_record
 
 log = logging.getLogger(__name__)
 
@@ -37,8 +34,7 @@ PROJECTION = (("2 cores, joblib (this machine)", 2), ("16 cores, joblib", 16), (
 def bench_masks_scale(cfg: Any, out_dir: Path, sequences: int = 6, frames: int = 30) -> dict:
     """Run the benchmark (see the module docstring) and write masks.{json,md} under ``out_dir``."""
     t_all = time.perf_counter()
-    doc: dict[str, Any] = {"machine": {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
-                                       "cpus": os.cpu_count(), "loadavg_1min_start": os.getloadavg()[0]},
+    doc: dict[str, Any] = {"machine": machine(),
                            "workload": f"{sequences} sequences x {frames} frames, 1344x756, offline SIFT masks "
                                        f"(masks.max_side {cfg.masks.max_side}, max_features {cfg.masks.max_features})",
                            "goal": f"parallel_speedup_2_jobs >= {GOAL} on a workload of >= {MIN_SECONDS:.0f} s"}
@@ -62,18 +58,14 @@ def bench_masks_scale(cfg: Any, out_dir: Path, sequences: int = 6, frames: int =
                           "hours": round(VISDRONE_VID_FRAMES * per_frame / (c * eff) / 3600.0, 2)}
                          for label, c in PROJECTION]
     doc["seconds"] = round(time.perf_counter() - t_all, 1)
-    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out_dir / "masks.json", doc)
-    write_markdown(doc, out_dir / "masks.md")
-    return doc
+    return write_record(doc, out_dir, "masks", markdown)
 
 
-def write_markdown(doc: dict, path: Path) -> None:
+def markdown(doc: dict) -> list[str]:
+    """masks.md."""
     m = doc["machine"]
     L = [f"# Masks stage at VisDrone scale ({m['date']})", "",
-         f"Machine: {m['cpu']} ({m['cpus']} logical CPUs); 1-min load average {m['loadavg_1min_start']:.1f} at the "
-         f"start, {m['loadavg_1min_end']:.1f} at the end. Workload: {doc['workload']}; the stage itself "
+         f"{machine_line(m)} Workload: {doc['workload']}; the stage itself "
          "(`python -m pipeline.masks`) in a subprocess, measured in one run of `python -m pipeline.bench masks`.", "",
          "| figure | value | goal | |", "|---|---|---|---|",
          f"| seconds, n_jobs=1 | {doc['seconds_1_job']:.1f} ({doc['frames']} frames, "
@@ -86,4 +78,4 @@ def write_markdown(doc: dict, path: Path) -> None:
          f"{doc['efficiency_per_core']:.2f} from the 2-job run, assumed to hold; not measured beyond 2 cores):", "",
          "| setup | cores | hours |", "|---|---|---|"]
     L += [f"| {r['setup']} | {r['cores']} | {r['hours']:.2f} |" for r in doc["projection"]]
-    atomic_write_text(path, "\n".join(L) + "\n")
+    return L

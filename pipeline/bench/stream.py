@@ -165,26 +165,14 @@ def markdown_lines(rec: dict) -> list[str]:
 
 def bench(cfg: Any, out_dir: Path, n_frames: int = 48, rounds: int = 2, imgsz: int = 320) -> dict:
     """Run :func:`bench_stream` and write ``stream.json`` and ``stream.md`` under ``out_dir``."""
-    import datetime as dt
-    import platform
     import tempfile
 
-    from pipeline.env import cpu_model
-    from pipeline.io import atomic_write_json, atomic_write_text
+    from pipeline.bench.record import machine, machine_line, write_record
 
+    start = machine(opencv=cv2.__version__)
     with tempfile.TemporaryDirectory(prefix="bench_stream_") as td:
-        load0 = os.getloadavg()[0]
         rec = bench_stream(cfg, Path(td), n_frames, rounds, imgsz)
-    rec["machine"] = {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
-                      "python": platform.python_version(), "opencv": cv2.__version__,
-                      "loadavg_1min_start": load0, "loadavg_1min_end": os.getloadavg()[0]}
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out_dir / "stream.json", rec)
-    m = rec["machine"]
-    atomic_write_text(out_dir / "stream.md", "\n".join(
-        [f"# Stream benchmark ({m['date']})", "",
-         f"Machine: {m['cpu']} ({rec['cpus']} logical CPUs), Python {m['python']}, OpenCV {m['opencv']}; 1-min load "
-         f"average {m['loadavg_1min_start']:.1f} at the start and {m['loadavg_1min_end']:.1f} at the end (above the "
-         "CPU count: other work shared the CPUs).", ""] + markdown_lines(rec)))
-    log.info("wrote %s and %s", out_dir / "stream.json", out_dir / "stream.md")
-    return rec
+    rec["machine"] = start
+    return write_record(rec, out_dir, "stream", lambda r: [
+        f"# Stream benchmark ({r['machine']['date']})", "",
+        machine_line(r["machine"], "above the CPU count: other work shared the CPUs"), ""] + markdown_lines(r))

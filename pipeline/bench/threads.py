@@ -10,7 +10,6 @@ packed data of ``data.packed_dir``: run ``dvc repro pack`` first) twice into tem
 """
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import os
 import subprocess
@@ -22,8 +21,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from pipeline.env import cpu_model
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.bench.record import machine, machine_line, write_record
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +45,7 @@ def time_training(cfg: Any, run: str, threads: int, out_dir: Path, epochs: int) 
 def bench_threads(cfg: Any, out: Path, run: str = "rgb", epochs: int = 0) -> dict:
     """Run the benchmark (see the module docstring) and write threads.{json,md} under ``out``."""
     n = os.cpu_count() or 1
-    doc: dict[str, Any] = {"machine": {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
-                                       "cpus": n, "loadavg_1min_start": os.getloadavg()[0]},
+    doc: dict[str, Any] = {"machine": machine(cpus=n),
                            "run": run, "profile": str(cfg.get("profile", "")),
                            "epochs": int(epochs or cfg.train.epochs), "imgsz": int(cfg.train.imgsz),
                            "batch": int(cfg.train.batch)}
@@ -61,18 +58,12 @@ def bench_threads(cfg: Any, out: Path, run: str = "rgb", epochs: int = 0) -> dic
     doc.update({"threads_ultralytics_default": fewer, "seconds_ultralytics_default": round(t_fewer, 1),
                 "threads_all": n, "seconds_all": round(t_all, 1), "speedup_all_cores": round(t_fewer / t_all, 3),
                 "faster": "all cores (train.cpu_threads: 0)" if t_all < t_fewer else f"{fewer} threads"})
-    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "threads.json", doc)
-    m = doc["machine"]
-    atomic_write_text(out / "threads.md", "\n".join([
-        f"# CPU training threads ({m['date']})", "",
-        f"Machine: {m['cpu']} ({n} logical CPUs); 1-min load average {m['loadavg_1min_start']:.1f} at the start, "
-        f"{m['loadavg_1min_end']:.1f} at the end. Run `{run}` of the `{doc['profile']}` profile, {doc['epochs']} "
+    return write_record(doc, out, "threads", lambda d: [
+        f"# CPU training threads ({d['machine']['date']})", "",
+        f"{machine_line(d['machine'])} Run `{run}` of the `{doc['profile']}` profile, {doc['epochs']} "
         f"epochs at {doc['imgsz']} px, batch {doc['batch']}: the whole train stage, measured in one run of "
         "`python -m pipeline.bench threads`.", "",
         "| torch threads | seconds |", "|---|---|",
         f"| {fewer} (ultralytics' choice: cpu_count - 1) | {t_fewer:.1f} |",
         f"| {n} (every core, `train.cpu_threads: 0`) | {t_all:.1f} |", "",
-        f"Every core is {doc['speedup_all_cores']:.2f}x as fast; faster: {doc['faster']}.", ""]))
-    return doc
+        f"Every core is {doc['speedup_all_cores']:.2f}x as fast; faster: {doc['faster']}.", ""])

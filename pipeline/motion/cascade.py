@@ -61,6 +61,7 @@ from pipeline.motion.gmc import (
     detect_features,
     estimate_homography,
     failed,
+    fit_homography,
     processing_size,
     resize_to,
     to_gray,
@@ -118,26 +119,11 @@ def track_homography(ref_gray: np.ndarray, cur_gray: np.ndarray, ref_pts: np.nda
     n = int(keep.sum())
     if n < max(4, min_inliers):
         return failed("too_few_matches", matches=n)
-    src, dst = p0[keep], p1[keep]
-    cv2.setRNGSeed(int(seed) & 0x7FFFFFFF)
-    H, inl = cv2.findHomography(src, dst, cv2.RANSAC, float(reproj), maxIters=int(max_iters),
-                                confidence=float(confidence))
-    if H is None or inl is None:
-        return failed("too_few_inliers", matches=n)
-    inl = inl.ravel().astype(bool)
-    n_inl = int(inl.sum())
-    if n_inl < min_inliers:
-        return failed("too_few_inliers", matches=n, inliers=n_inl)
-    if not check_homography(H, cur_gray.shape):
-        return failed("degenerate", matches=n, inliers=n_inl)
-    H = H / H[2, 2]
-    if np.max(corner_error(H, H_pred, cur_gray.shape)) > EXTRAPOLATION_FACTOR * float(radius):
-        # no point moved more than `radius`, yet the fit swings a frame corner far beyond: the inliers are
-        # clustered (texture in one corner of a textureless plane) and the far corners are extrapolated
-        return failed("degenerate", matches=n, inliers=n_inl)
-    proj = cv2.perspectiveTransform(src[inl].astype(np.float64), H)
-    err = float(np.mean(np.linalg.norm(proj - dst[inl], axis=2)))
-    return HomographyResult(H, True, n_inl, n, err, "")
+    # no point moved more than `radius`, yet a fit that swings a frame corner far beyond is refused: the inliers are
+    # clustered (texture in one corner of a textureless plane) and the far corners are extrapolated
+    return fit_homography(p0[keep], p1[keep], cur_gray.shape, reproj, min_inliers, seed, max_iters, confidence,
+                          accept=lambda H: not (np.max(corner_error(H, H_pred, cur_gray.shape))
+                                                > EXTRAPOLATION_FACTOR * float(radius)))
 
 
 class OnlineFrontEnd:

@@ -21,6 +21,7 @@ different set of keypoints at the ``max_features`` cut.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable, Optional
 
 import cv2
 import numpy as np
@@ -273,6 +274,25 @@ def estimate_homography(
         return failed("too_few_matches", matches=n_match)
     src = ref.pts[ri].reshape(-1, 1, 2)
     dst = cur.pts[ci].reshape(-1, 1, 2)
+    return fit_homography(src, dst, cur.shape, reproj, min_inliers, seed, max_iters, confidence)
+
+
+def fit_homography(
+    src: np.ndarray,
+    dst: np.ndarray,
+    shape: tuple[int, int],
+    reproj: float,
+    min_inliers: int,
+    seed: int,
+    max_iters: int,
+    confidence: float,
+    accept: Optional[Callable[[np.ndarray], bool]] = None,
+) -> HomographyResult:
+    """RANSAC fit of H mapping ``src`` onto ``dst`` (matched points, N x 1 x 2 float32) and its checks: at least
+    ``min_inliers`` inliers, :func:`check_homography` on a frame of ``shape``, then ``accept(H)`` (normalised H)
+    when given; a failed check is a failed result. ``seed`` reseeds OpenCV's RNG first (results depend only on the
+    inputs and the seed). ``matches`` of the result is ``len(src)``; the error is the mean inlier reprojection."""
+    n_match = int(src.shape[0])
     cv2.setRNGSeed(int(seed) & 0x7FFFFFFF)
     H, inl = cv2.findHomography(src, dst, cv2.RANSAC, float(reproj), maxIters=int(max_iters),
                                 confidence=float(confidence))
@@ -282,9 +302,11 @@ def estimate_homography(
     n_inl = int(inl.sum())
     if n_inl < min_inliers:
         return failed("too_few_inliers", matches=n_match, inliers=n_inl)
-    if not check_homography(H, cur.shape):
+    if not check_homography(H, shape):
         return failed("degenerate", matches=n_match, inliers=n_inl)
     H = H / H[2, 2]
+    if accept is not None and not accept(H):
+        return failed("degenerate", matches=n_match, inliers=n_inl)
     proj = cv2.perspectiveTransform(src[inl].astype(np.float64), H)
     err = float(np.mean(np.linalg.norm(proj - dst[inl], axis=2)))
     return HomographyResult(H, True, n_inl, n_match, err, "")
