@@ -25,7 +25,10 @@
 - ``--track``: ultralytics' ByteTrack or BoT-SORT on the detections (:mod:`pipeline.yolo.track`). ``botsort`` takes
   the front end's H(t, t-1) as its camera-motion compensation (no second motion estimate; the front end then runs
   even for a 3-channel model, whose input stays colour only); ``botsort_own_gmc`` is BoT-SORT with its own GMC.
-- ``--out``: annotated video (.mp4 = mp4v, .avi = MJPG), boxes drawn with ultralytics' ``Annotator``;
+- ``--out``: annotated video (.mp4 = mp4v, .avi = MJPG), boxes drawn with ultralytics' ``Annotator``. It is
+  written to ``.<name>.partial<suffix>`` beside it and moved into place when the stream ends, also on an error,
+  Ctrl-C or SIGTERM (then with the frames done so far): an .mp4 is playable only once closed (its index is written
+  last), so ``--out`` never names a half-written one; a SIGKILL leaves only the partial file;
   ``--save-txt``: the VisDrone-VID/MOT layout ``frame,target_id,left,top,width,height,score,category,truncation,
   occlusion`` (category = class index + 1; target_id the track id when tracking, else -1; truncation and occlusion
   -1). The file is appended to and flushed after every frame, so a killed run keeps every frame it finished.
@@ -41,6 +44,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import signal
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -50,7 +55,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
 from pipeline.frontends import make_frontend
-from pipeline.io import atomic_write_json
+from pipeline.io import OutputError, atomic_write_json, ensure_dir
 from pipeline.runtime import STAGES, OnlineRuntime, StreamError, drive, open_source, thread_split
 from pipeline.timing import stats
 
@@ -106,19 +111,21 @@ class RowsFile:
 
 
 class VideoOut:
-    """Annotated video writer; the size is fixed by the first frame (later frames are resized to it)."""
+    """Annotated video writer; the size is fixed by the first frame (later frames are resized to it). Frames go to a
+    partial file beside ``path`` (same suffix: OpenCV picks the container by it), moved to ``path`` by close()."""
 
     def __init__(self, path: Path, fps: float) -> None:
         code = FOURCC.get(path.suffix.lower())
         if code is None:
             raise StreamError(f"{path}: unsupported video suffix; use one of {sorted(FOURCC)}")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        ensure_dir(path.parent)
         self.path, self.fps, self.code, self.writer, self.size = path, fps, code, None, None
+        self.partial = path.parent / f".{path.stem}.partial{path.suffix}"
 
     def write(self, img: np.ndarray) -> None:
         if self.writer is None:
             self.size = (img.shape[1], img.shape[0])
-            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*self.code), self.fps, self.size)
+            self.writer = cv2.VideoWriter(str(self.partial), cv2.VideoWriter_fourcc(*self.code), self.fps, self.size)
             if not self.writer.isOpened():
                 raise StreamError(f"{self.path}: OpenCV cannot write a {self.code} video here")
         if (img.shape[1], img.shape[0]) != self.size:
@@ -126,8 +133,11 @@ class VideoOut:
         self.writer.write(img)
 
     def close(self) -> None:
+        """Finish the container (an .mp4 writes its index here) and move it into place."""
         if self.writer is not None:
             self.writer.release()
+            self.writer = None
+            os.replace(self.partial, self.path)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -255,7 +265,7 @@ def run_stream(
     from tqdm import tqdm
 
     bar = tqdm(total=total, desc=f"stream {Path(src.name).name or src.name}", unit="frame",
-               disable=progress is False or None)
+               disable=None if progress is None else not progress)  # None: tqdm's own rule (off without a TTY)
 
     def outputs(res: Any) -> None:
         if rows is not None:
@@ -313,6 +323,10 @@ def stream_config(params: str | Path = PARAMS_FILE, overrides: Sequence[str] = (
     return cfg
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m pipeline.stream --source S --weights W [...]``; exit status 2 on a clear error."""
     p = argparse.ArgumentParser(prog="python -m pipeline.stream", description=__doc__,
@@ -349,18 +363,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pipeline.yolo.infer import WeightsError
 
     conf = args.conf if args.conf is not None else (0.1 if args.track else 0.25)
+    old_term = signal.signal(signal.SIGTERM, _terminate)  # a `kill` closes the outputs like Ctrl-C does
     try:
         cfg = stream_config(args.params, args.overrides)
         summary = run_stream(args.source, args.weights, cfg, out=args.out, save_txt=args.save_txt, mask=args.mask,
                              mask_kind=args.mask_kind, conf=conf, iou=args.iou, max_det=args.max_det,
                              device=args.device, max_frames=args.max_frames, progress=not args.no_progress,
                              pipelined=args.pipeline, queue_size=args.queue, track=args.track)
-    except (StreamError, WeightsError, ConfigError, DataError) as exc:
+    except (StreamError, WeightsError, ConfigError, DataError, OutputError) as exc:
         log.error("%s", exc)
         return 2
     except KeyboardInterrupt:  # Ctrl-C on a camera: what was written stays (the text file is flushed per frame)
         log.warning("interrupted")
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     log.info("per-stage latency (%s):\n%s", args.source, summary_table(summary))
     if args.summary_json:
         atomic_write_json(args.summary_json, summary)

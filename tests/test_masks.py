@@ -59,6 +59,22 @@ def stats_frames(out: Path) -> dict:
     return {str(p.relative_to(out)): json.loads(p.read_text())["frames"] for p in sorted((out / "stats").rglob("*.json"))}
 
 
+def die_at_write(monkeypatch, n: int, exc: BaseException, flush: int) -> None:
+    """The n-th mask PNG write of the next run raises ``exc`` (a kill, a failing disk); stats flushed every ``flush``
+    frames. ``monkeypatch.undo()`` heals it."""
+    real = masks_mod.atomic_imwrite
+    calls = {"n": 0}
+
+    def dying(path, img, params=None):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise exc
+        return real(path, img, params)
+
+    monkeypatch.setattr(masks_mod, "atomic_imwrite", dying)
+    monkeypatch.setattr(masks_mod, "STATS_FLUSH_FRAMES", flush)
+
+
 def test_outputs_and_interval_rules(stage):
     cfg, _, _ = stage
     summary = run(cfg)
@@ -104,20 +120,10 @@ def test_resume_after_kill_recomputes_only_unfinished(stage, monkeypatch):
     # kill: a fresh run dies after 10 frames' worth of PNGs (in the middle of a frame's three writes)
     import shutil
     shutil.rmtree(out)
-    real = masks_mod.atomic_imwrite
-    calls = {"n": 0}
-
-    def dying(path, img, params=None):
-        calls["n"] += 1
-        if calls["n"] == 32:
-            raise KeyboardInterrupt("killed")
-        return real(path, img, params)
-
-    monkeypatch.setattr(masks_mod, "atomic_imwrite", dying)
-    monkeypatch.setattr(masks_mod, "STATS_FLUSH_FRAMES", 4)
+    die_at_write(monkeypatch, 32, KeyboardInterrupt("killed"), flush=4)
     with pytest.raises(KeyboardInterrupt):
         run(cfg)
-    monkeypatch.setattr(masks_mod, "atomic_imwrite", real)
+    monkeypatch.undo()
     # every PNG that exists is complete (written whole, then renamed)
     for p in out.rglob("*.png"):
         assert cv2.imread(str(p), cv2.IMREAD_UNCHANGED) is not None
@@ -259,23 +265,13 @@ def test_failed_recompute_leaves_old_outputs(stage, monkeypatch):
     out = Path(cfg.masks.out_dir)
     run(cfg)
     old = all_files(out)
-    real = masks_mod.atomic_imwrite
-    calls = {"n": 0}
-
-    def dying(path, img, params=None):
-        calls["n"] += 1
-        if calls["n"] == 20:
-            raise OSError("disk went away")
-        return real(path, img, params)
-
-    monkeypatch.setattr(masks_mod, "atomic_imwrite", dying)
-    monkeypatch.setattr(masks_mod, "STATS_FLUSH_FRAMES", 2)
+    die_at_write(monkeypatch, 20, OSError("disk went away"), flush=2)
     cfg.masks.tau_l = 30  # a mask parameter: a recompute
     with pytest.raises(OSError):
         run(cfg)
     assert all_files(out) == old
     assert masks_mod.staging_dir(out).is_dir()
-    monkeypatch.setattr(masks_mod, "atomic_imwrite", real)
+    monkeypatch.undo()
     s = run(cfg)
     assert 0 < s["skipped"] < 21 and s["computed"] + s["skipped"] == 21  # resumed in the staging folder
     assert not masks_mod.staging_dir(out).exists()

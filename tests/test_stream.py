@@ -294,3 +294,39 @@ def test_stream_and_latency_build_the_same_onnxruntime_session(env):
     p = run_stream(folder, exp / "dual_mga" / "model.onnx", cfg, progress=False, pipelined=True, max_frames=2,
                    threads={"opencv": 1, "detector": 1})
     assert p["threads"]["detector"] == ort_settings(1, False)  # the same options, only the thread count split
+
+
+def test_interrupted_stream_leaves_a_playable_video_and_progress_true_shows_the_bar(env, tmp_path,
+                                                                                   monkeypatch) -> None:
+    """Issue 21.7: the video is written beside --out and moved there at close, also when the stream is interrupted
+    (an .mp4 is unreadable until its index is written); progress=True enables the bar (it behaved like None)."""
+    import tqdm as tqdm_mod
+
+    import pipeline.yolo.annotate as annotate_mod
+    from pipeline.stream import run_stream
+
+    cfg, exp, folder, _ = env
+    real_annotate, calls, bars = annotate_mod.annotate, {"n": 0}, []
+
+    def dying(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt("killed")
+        return real_annotate(*a, **k)
+
+    real_tqdm = tqdm_mod.tqdm
+
+    def spy(*a, **k):
+        bars.append(k.get("disable"))
+        return real_tqdm(*a, **k)
+
+    monkeypatch.setattr(annotate_mod, "annotate", dying)
+    monkeypatch.setattr(tqdm_mod, "tqdm", spy)
+    out = tmp_path / "b.mp4"
+    with pytest.raises(KeyboardInterrupt):
+        run_stream(folder, exp / "dual_mga" / "model.onnx", cfg, out=out, progress=True, pipelined=False)
+    assert bars == [False]
+    cap = cv2.VideoCapture(str(out))
+    assert cap.isOpened() and int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 4
+    cap.release()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.mp4"]
