@@ -41,6 +41,16 @@ def split_dirname(split: str) -> str:
     return f"VisDrone2019-VID-{split}"
 
 
+def raw_frame_path(raw_dir: str | Path, split: str, seq: str, frame: int) -> Path:
+    """One frame of the raw data: ``sequences/<seq>/<frame:07d>.jpg``."""
+    return Path(raw_dir) / split_dirname(split) / "sequences" / seq / f"{int(frame):07d}.jpg"
+
+
+def annotations_path(raw_dir: str | Path, split: str, seq: str) -> Path:
+    """The VisDrone-VID annotation file of one sequence: ``annotations/<seq>.txt``."""
+    return Path(raw_dir) / split_dirname(split) / "annotations" / f"{seq}.txt"
+
+
 def homographies_path(raw_dir: str | Path, split: str, seq: str) -> Path:
     """Synthetic data only: ground-truth pair homographies of one sequence (``pipeline.synth``)."""
     return Path(raw_dir) / split_dirname(split) / "homographies" / f"{seq}.json"

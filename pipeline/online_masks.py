@@ -10,12 +10,12 @@ frame numbers: a gap breaks the chain as it would online), once per long-interva
 ``evaluate.online_modes``, and packs each frame with :func:`pipeline.contracts.pack_arrays` exactly as pack does
 (same colour bytes, the online mask in channel 4).
 
-Output, per mode and per mask kind used by a variant of ``evaluate.online_variants``:
-``<data.packed_dir>/<kind>_online_<mode>/`` with ``images/val/*.png``, ``labels/val/*.txt``, ``dataset.yaml`` and
-``online_stats.json``: ``{"mode", "kind", "frames", "mask_iou" (mean IoU of the online and offline masks over the
-frames where either is set), "frontend_ms" {"mean", "median"} (this machine), "short_failures", "long_failures"}``.
-evaluate scores the online-mask sets of its variant (``map50_online_<mode>``). Each folder is written beside its
-final place and moved in whole.
+Output, per mode, the dual masks only (what the dual-mask variants of ``evaluate.online_variants`` read):
+``<data.packed_dir>/dual_online_<mode>/`` (:func:`pipeline.contracts.online_kind`) with ``images/val/*.png``,
+``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "frames", "mask_iou" (mean IoU of the
+online and offline dual masks over the frames where either is set), "frontend_ms" {"mean", "median"} (this
+machine), "short_failures", "long_failures"}``. evaluate scores these sets for its online variants
+(``map50_online_<mode>``). Each folder is written beside its final place and moved in whole.
 """
 from __future__ import annotations
 

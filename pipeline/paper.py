@@ -10,16 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-SETUP: dict[str, object] = {
-    "dataset": "VisDrone-VID val",
-    "imgsz": 640,
-    "epochs": 300,
-    "batch": 8,
-    "train_hardware": "NVIDIA RTX 4090",
-    "inference_hardware": "NVIDIA Jetson Orin Nano, TensorRT FP16",
-}
-"""Protocol of the paper's numbers (Sec. IV-A)."""
-
 SETUP_LINE = (
     "VisDrone-VID val, imgsz 640, 300 epochs from scratch, batch 8; trained on an NVIDIA RTX 4090, "
     "FPS/latency on an NVIDIA Jetson Orin Nano (TensorRT FP16)"

@@ -30,7 +30,6 @@ from pipeline.results import Entry, load_entries, load_latency, num, run_context
 log = logging.getLogger("pipeline.report")
 
 REPORTS_DIR = Path("reports")
-LATENCY_KEYS = ("end_to_end_ms", "detector_ms", "frontend_orb_ms", "frontend_sift_ms")
 
 
 # ------------------------------------------------------------------------------------------------ tables

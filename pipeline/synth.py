@@ -11,7 +11,8 @@ static cars is annotated as an ignored region (category 0) and a few moving non-
     python -m pipeline.synth                        # the configured dataset (params.yaml, synth.*)
     python -m pipeline.synth synth.seed=3 synth.frames=10
 
-Output: ``<synth.out_dir>/VisDrone2019-VID-{train,val}/{sequences,annotations,homographies}`` (docs/contracts.md).
+Output: ``<synth.out_dir>/VisDrone2019-VID-{train,val}/{sequences,annotations,homographies,truth}``, every path from
+:mod:`pipeline.contracts` (the prose is docs/contracts.md).
 With ``data.source`` other than ``synthetic`` only ``<synth.out_dir>/SKIPPED.txt`` is written.
 In-memory use (tests, benchmarks): :func:`synthesize_sequence`.
 """
@@ -27,6 +28,7 @@ from typing import Sequence
 import cv2
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import contracts
 from pipeline.config import DataError, run_stage
 from pipeline.io import atomic_write_text
 from pipeline.scene import SynthParams, SyntheticSequence, sequence_name, sequence_seed, synthesize_sequence
@@ -37,32 +39,31 @@ SKIPPED_FILE = "SKIPPED.txt"
 _TMP_PREFIX = ".tmp-"
 
 
-def write_sequence(seq: SyntheticSequence, split_dir: str | Path, jpeg_quality: int = 90) -> None:
-    """Write ``seq`` into ``split_dir`` (sequences/, annotations/, homographies/). Not atomic by itself: the stage
-    writes into a temporary split folder that is renamed into place when complete."""
-    split_dir = Path(split_dir)
-    seq_dir = split_dir / "sequences" / seq.name
-    seq_dir.mkdir(parents=True, exist_ok=True)
+def write_sequence(seq: SyntheticSequence, raw_dir: str | Path, split: str, jpeg_quality: int = 90) -> None:
+    """Write ``seq`` as split ``split`` of the raw layout under ``raw_dir``: frames, annotations, truth and
+    homographies at the :mod:`pipeline.contracts` paths. Not atomic by itself: the stage writes into a temporary raw
+    folder whose split folder is renamed into place when complete."""
+    def write(path: Path, data: bytes) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+
     for t, img in zip(seq.frame_numbers, seq.frames):
         if seq.jpeg is not None:
             data = seq.jpeg[t - 1]
         else:
             ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
             if not ok:
-                raise OSError(f"{seq_dir}: OpenCV could not encode frame {t}")
+                raise OSError(f"{contracts.raw_frame_path(raw_dir, split, seq.name, t)}: OpenCV could not encode it")
             data = buf.tobytes()
-        (seq_dir / f"{t:07d}.jpg").write_bytes(data)
-    (split_dir / "annotations").mkdir(exist_ok=True)
-    (split_dir / "annotations" / f"{seq.name}.txt").write_text(seq.annotation_text())
-    (split_dir / "truth").mkdir(exist_ok=True)
-    (split_dir / "truth" / f"{seq.name}.json").write_text(json.dumps(seq.truth_json(), indent=1) + "\n")
-    (split_dir / "homographies").mkdir(exist_ok=True)
+        write(contracts.raw_frame_path(raw_dir, split, seq.name, t), data)
+    write(contracts.annotations_path(raw_dir, split, seq.name), seq.annotation_text().encode())
+    write(contracts.truth_path(raw_dir, split, seq.name), (json.dumps(seq.truth_json(), indent=1) + "\n").encode())
     hj = seq.homography_json()
     # one pair per line: readable, and json's float repr round-trips float64 exactly
     lines = ",\n".join("    " + json.dumps(pr) for pr in hj["pairs"])
     text = (f'{{\n  "sequence": {json.dumps(hj["sequence"])},\n  "convention": {json.dumps(hj["convention"])},\n'
             f'  "pairs": [\n{lines}\n  ]\n}}\n')
-    (split_dir / "homographies" / f"{seq.name}.json").write_text(text)
+    write(contracts.homographies_path(raw_dir, split, seq.name), text.encode())
 
 
 def _clear_previous(out_dir: Path) -> None:
@@ -72,9 +73,9 @@ def _clear_previous(out_dir: Path) -> None:
     if not out_dir.is_dir():
         return
     for entry in sorted(out_dir.iterdir()):
-        if entry.name == SKIPPED_FILE or entry.name.startswith(_TMP_PREFIX + "VisDrone2019-VID-"):
+        if entry.name == SKIPPED_FILE or entry.name.startswith(_TMP_PREFIX):
             shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
-        elif entry.name.startswith("VisDrone2019-VID-") and entry.is_dir():
+        elif entry.name.startswith(contracts.split_dirname("")) and entry.is_dir():
             if not (entry / "homographies").is_dir() and any(entry.iterdir()):
                 raise DataError(
                     f"{entry}: has no homographies/ folder, so it is not synthetic output; refusing to delete it. "
@@ -105,21 +106,20 @@ def run(cfg: DictConfig) -> Path:
     n_rows = n_frames = 0
     with tqdm(total=sum(counts.values()) * p.frames, desc="synth", unit="frame") as bar:
         for split, n in counts.items():
-            final = out_dir / f"VisDrone2019-VID-{split}"
-            tmp = out_dir / f"{_TMP_PREFIX}VisDrone2019-VID-{split}-{os.getpid()}"
+            final = out_dir / contracts.split_dirname(split)
+            tmp = out_dir / f"{_TMP_PREFIX}{split}-{os.getpid()}"  # a raw folder of its own, this split only
             try:
-                for sub in ("sequences", "annotations", "homographies", "truth"):
-                    (tmp / sub).mkdir(parents=True, exist_ok=True)
+                for sub in ("sequences", "annotations", "homographies", "truth"):  # even for 0 sequences
+                    (tmp / contracts.split_dirname(split) / sub).mkdir(parents=True, exist_ok=True)
                 for i in range(n):
                     seq = synthesize_sequence(p, sequence_seed(seed, split, i), name=sequence_name(split, i),
                                               progress=bar.update)
-                    write_sequence(seq, tmp, p.jpeg_quality)
+                    write_sequence(seq, tmp, split, p.jpeg_quality)
                     n_rows += len(seq.rows)
                     n_frames += len(seq.frames)
-                os.replace(tmp, final)  # the split appears complete or not at all
-            except BaseException:
+                os.replace(tmp / contracts.split_dirname(split), final)  # the split appears complete or not at all
+            finally:
                 shutil.rmtree(tmp, ignore_errors=True)
-                raise
     log.info("wrote %d sequences, %d frames, %d annotation rows (%dx%d, seed %d) under %s",
              sum(counts.values()), n_frames, n_rows, p.width, p.height, seed, out_dir)
     return out_dir

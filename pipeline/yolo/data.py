@@ -221,7 +221,9 @@ class ChannelAwareDataset(YOLODataset):
 
     Dataset dict keys read here (besides the stock ones):
 
-    * ``pad_fill``: one fill value per channel (or a scalar); default 114 everywhere (stock behaviour).
+    * ``pad_fill``: one fill value per channel (or a scalar); absent or None: channel-aware,
+      :func:`pipeline.contracts.pad_fill` (114 in the colour channels, 0 in the motion channel; stock ultralytics
+      fills 114 everywhere, which a ``uniform`` variant asks for with ``[114, 114, 114, 114]``).
     * ``label_cache_dir``: where the ``<split>.cache`` label cache goes, relative to the yaml file (or absolute).
       Stock ultralytics writes it beside the labels, i.e. inside the packed dataset, which is the DVC output of
       ``pack``: writing there would make DVC see a modified output and rerun ``pack``. Default: stock location.
