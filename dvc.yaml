@@ -8,6 +8,7 @@ stages:
     deps:
       - pipeline/synth.py
       - pipeline/scene.py
+      - pipeline/contracts.py
       - pipeline/config.py
       - pipeline/schema.py
       - pipeline/io.py
