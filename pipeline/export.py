@@ -22,7 +22,8 @@ Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved 
     {"variant", "channels", "imgsz": [h, w], "weights",
      "onnx": {"path", "input", "input_shape", "output", "output_shape", "opset", "dynamic", "bytes"},
      "parity": {"frames", "source", "atol", "max_abs_diff", "max_abs_diff_boxes", "max_abs_diff_scores",
-                "within_atol", "nms": [{"conf", "iou", "max_det", "torch", "onnx", "matched", "match"}, ...],
+                "within_atol", "nms": [{"conf", "iou", "max_det", "torch", "onnx", "matched", "borderline", "match"},
+                ...],
                 "detections_match", "passed"},
      "tensorrt": "skipped: <reason>" | {"path", "half", "parity": {"max_abs_diff", "nms": [...]}},
      "versions": {"torch", "onnx", "onnxruntime", "ultralytics", "tensorrt"}}
@@ -31,8 +32,10 @@ Parity (the stage fails when it does not hold): on ``export.parity_frames`` real
 the same pre-processing to both runtimes, the largest |onnx - torch| over the raw head output (boxes in input
 pixels and class scores) must be <= ``export.parity_atol``, and after NMS (at the evaluation operating point
 ``evaluate.conf``/``iou``/``max_det`` and at the deployment one ``export.predict_conf``/``predict_max_det``) both must
-give the same detections: one-to-one matches with the same class and IoU >= ``export.parity_match_iou``. The TensorRT engine (FP16) is compared too, for the record
-only (FP16 does not meet an FP32 tolerance).
+give the same detections: one-to-one matches with the same class and IoU >= ``export.parity_match_iou``, except
+``borderline`` ones, whose score lies within the frame's measured raw score difference of the conf threshold or of
+the ``max_det`` cut (either side of the cut is then right). The TensorRT engine (FP16) is compared too, for the
+record only (FP16 does not meet an FP32 tolerance).
 """
 from __future__ import annotations
 
@@ -80,9 +83,33 @@ def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | Non
 
 def match_detections(a: Any, b: Any, iou: float) -> int:
     """How many detections of ``a`` have a one-to-one partner in ``b`` with the same class and IoU >= ``iou``."""
+    return len(_pairs(a, b, iou))
+
+
+def _pairs(a: Any, b: Any, iou: float) -> list[tuple[int, int]]:
     if len(a) == 0 or len(b) == 0:
-        return 0
-    return len(greedy_match(a.boxes, b.boxes, iou, a.classes, b.classes))
+        return []
+    return list(greedy_match(a.boxes, b.boxes, iou, a.classes, b.classes))
+
+
+def borderline(score: float, conf: float, max_det: int, other: Any, tol: float) -> bool:
+    """Whether a detection without a partner may lack it because its score is within ``tol`` (the measured raw score
+    difference) of a cut: of the ``conf`` threshold, or of the ``max_det`` cut of ``other`` (full, and its lowest
+    kept score within ``tol`` of this one). A score that close may fall on either side in the two runtimes."""
+    if abs(float(score) - conf) <= tol:
+        return True
+    return len(other) >= max_det and float(score) <= float(np.min(other.scores)) + tol
+
+
+def agreement(da: Any, db: Any, op: tuple[float, float, int], match_iou: float, tol: float) -> tuple[int, int]:
+    """(matched, borderline) of two runtimes' detections of one frame at operating point ``op``: one-to-one
+    matches (same class, IoU >= ``match_iou``), and the unmatched ones that :func:`borderline` excuses."""
+    conf, _, max_det = op
+    pairs = _pairs(da, db, match_iou)
+    left = ([float(s) for i, s in enumerate(da.scores) if i not in {p[0] for p in pairs}], db)
+    right = ([float(s) for j, s in enumerate(db.scores) if j not in {p[1] for p in pairs}], da)
+    excused = sum(borderline(s, conf, max_det, other, tol) for scores, other in (left, right) for s in scores)
+    return len(pairs), int(excused)
 
 
 def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
@@ -93,11 +120,13 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
     decoder already selects its top-k queries by score, so near-equal scores may be ranked differently by the two
     runtimes: there the raw difference is taken over the one-to-one matched detections of the first operating point
     (same class, IoU >= ``match_iou``) instead of row by row.
-    """
-    from pipeline.scoring import greedy_match
 
+    Detections agree when every detection has a partner, except those whose score lies within the frame's measured
+    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`): within the tolerance
+    either side of a cut is right, so exact set equality there would fail correct exports (issue 21.5).
+    """
     d_box = d_cls = 0.0
-    counts = {op: [0, 0, 0] for op in ops}
+    counts = {op: [0, 0, 0, 0] for op in ops}  # ref, other, matched, borderline
     for frame, mask in inputs:
         x, _ = ref.preprocess(frame, mask)
         ya, yb = ref.forward(x), other.forward(x)
@@ -105,21 +134,25 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
             raise ParityError(f"output shapes differ: {ref.backend} {ya.shape} vs {other.backend} {yb.shape}")
         (ba, sa), (bb, sb) = ref.parts(ya), other.parts(yb)
         if ref.head == "yolo":
+            frame_cls = float(np.abs(sa.astype(np.float64) - sb).max()) if sa.size else 0.0
             d_box = max(d_box, float(np.abs(ba.astype(np.float64) - bb).max()))
-            d_cls = max(d_cls, float(np.abs(sa.astype(np.float64) - sb).max()))
         else:
+            frame_cls = 0.0
             da, db = ref.decode(ya, *ops[0]), other.decode(yb, *ops[0])
             for i, j in greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes):
                 d_box = max(d_box, float(np.abs(da.boxes[i].astype(np.float64) - db.boxes[j]).max()))
-                d_cls = max(d_cls, abs(float(da.scores[i]) - float(db.scores[j])))
+                frame_cls = max(frame_cls, abs(float(da.scores[i]) - float(db.scores[j])))
+        d_cls = max(d_cls, frame_cls)
         for op in ops:
             da, db = ref.decode(ya, *op), other.decode(yb, *op)
+            matched, excused = agreement(da, db, op, match_iou, frame_cls)
             c = counts[op]
             c[0] += len(da)
             c[1] += len(db)
-            c[2] += match_detections(da, db, match_iou)
+            c[2] += matched
+            c[3] += excused
     nms = [{"conf": op[0], "iou": op[1], "max_det": op[2], ref.backend: c[0], other.backend: c[1],
-            "matched": c[2], "match": c[0] == c[1] == c[2]} for op, c in counts.items()]
+            "matched": c[2], "borderline": c[3], "match": c[0] + c[1] == 2 * c[2] + c[3]} for op, c in counts.items()]
     return {"max_abs_diff": max(d_box, d_cls), "max_abs_diff_boxes": d_box, "max_abs_diff_scores": d_cls,
             "nms": nms, "detections_match": all(r["match"] for r in nms), "head": ref.head}
 

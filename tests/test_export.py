@@ -27,7 +27,8 @@ def test_onnx_parity(cfg, name: str, channels: int) -> None:
     assert p["passed"] and p["detections_match"] and p["frames"] == cfg.export.parity_frames
     assert p["max_abs_diff"] <= cfg.export.parity_atol
     assert {r["conf"] for r in p["nms"]} == {cfg.evaluate.conf, 0.25}
-    assert all(r["torch"] == r["onnxruntime"] == r["matched"] for r in p["nms"])
+    # every detection has its partner, but those within the raw score difference of a cut (issue 21.5)
+    assert all(r["match"] and r["torch"] + r["onnxruntime"] == 2 * r["matched"] + r["borderline"] for r in p["nms"])
     assert rec["tensorrt"].startswith("skipped: ") or isinstance(rec["tensorrt"], dict)
     # the train stage's folder is left alone (ultralytics would write best.onnx next to best.pt)
     assert sorted(x.name for x in (Path(cfg.train.out_dir) / name / "weights").iterdir()) == ["best.pt"]
@@ -156,3 +157,49 @@ def test_engine_without_tensorrt_is_a_clear_error(tmp_path) -> None:
     (tmp_path / "m.engine").write_bytes(b"\0" * 16)
     with pytest.raises(WeightsError, match="TensorRT"):
         load_detector(tmp_path / "m.engine")
+
+
+def _stub(raw: np.ndarray, backend: str):
+    """A detector (named ``backend``) whose network returns ``raw`` (1, 4 + nc, anchors) whatever the input."""
+    from pipeline.yolo.infer import Detector
+
+    class Stub(Detector):
+        def forward(self, x: np.ndarray) -> np.ndarray:
+            return raw
+
+    return Stub(Path(backend), backend, 3, (64, 64), {0: "a", 1: "b"})
+
+
+def _raw(rows: list[tuple[float, float, int, float]]) -> np.ndarray:
+    """(1, 6, N) head output of anchors (cx, cy, class, score), 8 px boxes, two classes."""
+    out = np.zeros((1, 6, len(rows)), np.float32)
+    for k, (cx, cy, c, sc) in enumerate(rows):
+        out[0, :4, k] = (cx, cy, 8, 8)
+        out[0, 4 + c, k] = sc
+    return out
+
+
+def test_parity_tolerates_scores_at_the_threshold_and_the_max_det_cut() -> None:
+    """Issue 21.5: a score within the measured raw difference of conf or of the max_det cut may fall on either side
+    in the two runtimes; any other unmatched detection is a real difference."""
+    from pipeline.export import compare
+
+    frame = [(np.zeros((64, 64, 3), np.uint8), None)]
+    eps = 5e-5
+    # conf 0.25: anchor 1 is just above it in one runtime and just below in the other
+    a = _raw([(10, 10, 0, 0.9), (40, 40, 1, 0.25 + eps)])
+    b = _raw([(10, 10, 0, 0.9), (40, 40, 1, 0.25 - eps)])
+    r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
+    assert r["max_abs_diff_scores"] == pytest.approx(2 * eps, rel=1e-3)
+    assert r["nms"][0]["one"] == 2 and r["nms"][0]["other"] == 1 and r["nms"][0]["matched"] == 1 and r["nms"][0]["borderline"] == 1
+    assert r["detections_match"]
+    # max_det 2: anchors 1 and 2 tie at 0.5 within the raw difference; each runtime keeps another one
+    a = _raw([(10, 10, 0, 0.9), (40, 40, 1, 0.5 + eps), (20, 50, 0, 0.5)])
+    b = _raw([(10, 10, 0, 0.9), (40, 40, 1, 0.5 - eps), (20, 50, 0, 0.5)])
+    r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.1, 0.7, 2)], 0.5)
+    assert r["nms"][0]["matched"] == 1 and r["nms"][0]["borderline"] == 2 and r["detections_match"]
+    # the same score difference away from any cut: a box that moved is a real difference
+    a = _raw([(10, 10, 0, 0.9), (40, 40, 1, 0.5 + eps)])
+    b = _raw([(10, 10, 0, 0.9), (20, 50, 1, 0.5 - eps)])
+    r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
+    assert r["nms"][0]["borderline"] == 0 and not r["detections_match"]
