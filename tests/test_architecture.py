@@ -16,8 +16,27 @@ import yaml
 from conftest import REPO
 
 PKG = REPO / "pipeline"
-STAGES = {"synth", "ingest", "masks", "motion_state", "pack", "online_masks", "train", "evaluate", "summarize",
-          "export", "latency", "track", "report", "figures", "stream", "bench", "compose"}
+
+
+def index() -> dict[str, list[str]]:
+    """pipeline/__init__.py's index: heading (Stages, Tools, Libraries) -> the module names listed under it."""
+    import re
+
+    import pipeline
+
+    out: dict[str, list[str]] = {}
+    heading = None
+    for line in (pipeline.__doc__ or "").splitlines():
+        if line in ("Stages:", "Tools:", "Libraries:"):
+            heading = line[:-1]
+            out[heading] = []
+        elif heading and (m := re.match(r"- ``(\w+)``: ", line)):
+            out[heading].append(m.group(1))
+    return out
+
+
+# entry points (stages and tools): none may import another
+STAGES = set(index().get("Stages", [])) | set(index().get("Tools", []))
 HEAVY = ("torch", "ultralytics", "torchvision")
 
 
@@ -67,6 +86,20 @@ def dep_entry(f: Path) -> str:
     """How dvc.yaml names a source file: a sub-package as its folder, a top-level module as its file."""
     rel = f.relative_to(REPO)
     return rel.parent.as_posix() if rel.parts[1] in ("yolo", "motion", "bench") else rel.as_posix()
+
+
+def test_index_lists_every_module_once_and_the_stages_are_dvcs():
+    """pipeline/__init__.py's index is complete (every module and sub-package, under one heading) and its stages are
+    exactly the modules dvc.yaml runs."""
+    ix = index()
+    listed = [n for names in ix.values() for n in names]
+    assert set(ix) == {"Stages", "Tools", "Libraries"} and len(listed) == len(set(listed)), ix
+    present = {p.stem for p in PKG.glob("*.py") if p.name != "__init__.py"} | \
+        {p.parent.name for p in PKG.glob("*/__init__.py")}
+    assert set(listed) == present, (sorted(present - set(listed)), sorted(set(listed) - present))
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    run = {st.get("do", st)["cmd"].split("python -m pipeline.", 1)[1].split()[0] for st in stages.values()}
+    assert set(ix["Stages"]) == run
 
 
 def test_no_stage_module_imports_another():
