@@ -10,9 +10,9 @@ Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved 
 - ``model.onnx``: one input named ``images``, shape (1, C, imgsz, imgsz) with C = 4 (B, G, R, motion) for motion
   variants and 3 (R, G, B) for ``rgb``; one output ``output0`` (1, 4 + nc, anchors): xywh in input pixels + class
   scores (no NMS inside). Exported through ultralytics' exporter (opset ``export.opset``, onnxslim, static shape
-  unless ``export.dynamic``); ultralytics' metadata (names, imgsz, channels, stride) is kept in the file, and
-  ``mask_kind`` (the variant's training mask, ``none`` for a colour-only model) is added, so that the stream needs
-  no ``--mask-kind``.
+  unless ``export.dynamic``); ultralytics' metadata (names, imgsz, channels, stride) is kept in the file, and the
+  weights' input record (:mod:`pipeline.yolo.record`: channels, ``mask_kind``, ``pad_fill``, imgsz) is written into
+  it, so that the stream needs no ``--mask-kind`` and pads as the model was trained.
 - ``model.pt``: a copy of the checkpoint, so the folder is self-contained (the latency stage times it on PyTorch).
 - ``model.engine``: TensorRT engine (FP16 when ``export.tensorrt_half``), only where the ``tensorrt`` package and a
   CUDA GPU are present. Otherwise nothing is built and export.json says ``"tensorrt": "skipped: <reason>"``.
@@ -182,25 +182,6 @@ def ensure_input_name(path: Path, name: str = INPUT_NAME) -> dict[str, Any]:
             "opset": opset}
 
 
-def write_input_record(path: Path, channels: int, mask_kind: str | None) -> None:
-    """Add ``mask_kind`` (the variant's training mask; ``none`` for a colour-only model) to the ONNX metadata, next
-    to ultralytics' ``channels``, so that the stream reads both back from the file; a ``channels`` entry that
-    disagrees is an error."""
-    import onnx
-
-    model = onnx.load(str(path))
-    props = {p.key: p for p in model.metadata_props}
-    if "channels" in props and props["channels"].value != str(int(channels)):
-        raise DataError(f"{path}: the exporter recorded channels {props['channels'].value}, the variant has {channels}")
-    for key, value in (("channels", str(int(channels))), ("mask_kind", mask_kind or "none")):
-        if key in props:
-            props[key].value = value
-        else:
-            entry = model.metadata_props.add()
-            entry.key, entry.value = key, value
-    onnx.save(model, str(path))
-
-
 def tensorrt_status() -> tuple[bool, str]:
     """Whether a TensorRT engine can be built here, and why not."""
     from pipeline.yolo.infer import tensorrt_available
@@ -217,6 +198,7 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     import pipeline.yolo  # noqa: F401  offline switches + MGA registration before ultralytics loads a checkpoint
     from pipeline.yolo.exporter import export_onnx, set_torch_threads
     from pipeline.yolo.infer import load_detector
+    from pipeline.yolo.record import RecordError, make_record, write_input_record
 
     spec = run_spec(cfg, name)
     v = spec.variant
@@ -242,12 +224,20 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         onnx_path = export_onnx(pt, tmp / "model.onnx", imgsz, int(e.opset), bool(e.dynamic))
         info = ensure_input_name(onnx_path)
         mask_kind = str(v.mask) if int(v.channels) == 4 else None
-        write_input_record(onnx_path, int(v.channels), mask_kind)
+        fill = tuple(contracts.pad_fill(int(v.channels), str(v.pad)))
 
         ref = load_detector(pt, device="cpu")
         if ref.mask_kind is not None and ref.mask_kind != mask_kind:
             raise DataError(f"{weights}: the checkpoint records mask kind {ref.mask_kind!r} but variant {name!r} has "
                             f"{mask_kind!r}; retrain it (`dvc repro -f train@{name}`)")
+        if ref.pad_fill is not None and ref.pad_fill != fill:
+            raise DataError(f"{weights}: the checkpoint records pad fill {list(ref.pad_fill)} but variant {name!r} "
+                            f"pads with {list(fill)}; retrain it (`dvc repro -f train@{name}`)")
+        # the weights' input record goes into the ONNX file (older weights: completed from the variant)
+        try:
+            write_input_record(onnx_path, make_record(int(v.channels), mask_kind, ref.pad_fill or fill, imgsz))
+        except RecordError as exc:
+            raise DataError(str(exc)) from None
         ort_det = load_detector(onnx_path, device="cpu")
         if ort_det.channels != int(v.channels) or ref.channels != int(v.channels):
             raise DataError(f"{name}: variant has {v.channels} channels but the model takes {ref.channels} "

@@ -30,6 +30,12 @@ def test_onnx_parity(cfg, name: str, channels: int) -> None:
     # every detection has its partner, but those within the raw score difference of a cut (issue 21.5)
     assert all(r["match"] and r["torch"] + r["onnxruntime"] == 2 * r["matched"] + r["borderline"] for r in p["nms"])
     assert rec["tensorrt"].startswith("skipped: ") or isinstance(rec["tensorrt"], dict)
+    from pipeline.yolo.infer import load_detector  # the weights' input record, in the ONNX file too (issue 21.6)
+
+    fill = [114, 114, 114, 0][:channels]
+    for f in ("model.pt", "model.onnx"):
+        det = load_detector(out / f)
+        assert (det.channels, list(det.pad_fill), det.imgsz) == (channels, fill, (IMGSZ, IMGSZ)), f
     # the train stage's folder is left alone (ultralytics would write best.onnx next to best.pt)
     assert sorted(x.name for x in (Path(cfg.train.out_dir) / name / "weights").iterdir()) == ["best.pt"]
 

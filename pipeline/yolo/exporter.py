@@ -47,26 +47,23 @@ def set_torch_threads(n: int) -> None:
 def export_untrained(variant: dict, imgsz: int, out_dir: Path, nc: int = 10, seed: int = 0) -> Path:
     """A freshly initialised (untrained) model of ``variant`` saved as an ultralytics checkpoint and exported to
     ``out_dir/model.onnx``: a detector with the real architecture and cost for speed benchmarks (its boxes mean
-    nothing). The ONNX metadata gets ``mask_kind`` as the export stage writes it."""
+    nothing). The ONNX metadata gets the model's input record as the export stage writes it."""
     import copy
 
-    import onnx
     import torch
     from ultralytics import __version__
 
     from pipeline.yolo.model import build_model
+    from pipeline.yolo.record import read_input_record, write_input_record
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
-    model = build_model(variant, nc=nc)
+    model = build_model(variant, nc=nc, imgsz=int(imgsz))
     model.names = {i: f"class{i}" for i in range(nc)}
     pt = out_dir / "model.pt"
     torch.save({"epoch": -1, "model": copy.deepcopy(model).half(), "ema": None,
                 "train_args": {"imgsz": int(imgsz), "task": "detect"}, "version": __version__}, pt)
     path = export_onnx(pt, out_dir / "model.onnx", int(imgsz), 17, False)
-    m = onnx.load(str(path))
-    entry = m.metadata_props.add()
-    entry.key, entry.value = "mask_kind", str(model.yaml.get("mask_kind") or "none")
-    onnx.save(m, str(path))
+    write_input_record(path, read_input_record(model.yaml, pt, imgsz=int(imgsz)))
     return path

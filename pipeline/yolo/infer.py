@@ -9,8 +9,10 @@ One frame in, boxes in the frame's own pixel coordinates out, identically for ev
 Pre-processing (:func:`letterbox`, :meth:`Detector.preprocess`) mirrors training and validation, through the one
 channel-aware letterbox of the project (:class:`pipeline.yolo.data.ChannelAwareLetterBox`, the one validation uses):
 - the frame (and its mask) is resized so that its long side fits the model size (``INTER_AREA`` when shrinking, as
-  pack does; ``INTER_LINEAR`` when enlarging), then padded to the model size centred, with the fill of
-  :func:`pipeline.contracts.pad_fill` (114 in the colour channels, 0 in the motion channel);
+  pack does; ``INTER_LINEAR`` when enlarging), then padded to the model size centred, with the fill the model was
+  trained with, read from its input record (:mod:`pipeline.yolo.record`: channels, mask kind, pad fill, size, in
+  the checkpoint and in the ONNX metadata); weights without a recorded fill get :func:`pipeline.contracts.pad_fill`
+  (114 in the colour channels, 0 in the motion channel);
 - channel order as the model was trained: a 3-channel model gets RGB (ultralytics flips exactly-3-channel images),
   a 4-channel model gets B, G, R, M (ultralytics does not flip other channel counts; see pipeline/yolo/model.py);
 - float32 in [0, 1], NCHW, batch 1.
@@ -34,6 +36,8 @@ from typing import Any
 
 import cv2
 import numpy as np
+
+from pipeline.yolo.record import InputRecord, RecordError, read_input_record
 
 log = logging.getLogger(__name__)
 
@@ -273,7 +277,8 @@ class Detector:
     last_timings: dict[str, float] = field(default_factory=dict)
     mask_kind: str | None = None
     settings: dict[str, Any] = field(default_factory=dict)
-    head: str = "yolo"  # yolo: (1, 4 + nc, anchors), NMS needed | rtdetr: (1, queries, 6) top-k, normalised, no NMS
+    head: str = "yolo"
+    pad_fill: tuple[int, ...] | None = None  # the recorded training fill; None: channel-aware (older weights)  # yolo: (1, 4 + nc, anchors), NMS needed | rtdetr: (1, queries, 6) top-k, normalised, no NMS
 
     # -- subclasses implement `forward`
     def forward(self, x: np.ndarray) -> np.ndarray:
@@ -329,7 +334,8 @@ class Detector:
         else:
             img = frame[:, :, ::-1]  # a 3-channel model was trained on RGB
         # RT-DETR is trained and validated on frames stretched to the square (ultralytics' scale_fill)
-        canvas, info = letterbox(np.ascontiguousarray(img), self.imgsz, scale_fill=self.head == "rtdetr")
+        canvas, info = letterbox(np.ascontiguousarray(img), self.imgsz, fill=self.pad_fill,
+                                 scale_fill=self.head == "rtdetr")
         x = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
         return np.ascontiguousarray(x), info
 
@@ -360,7 +366,7 @@ class Detector:
         """JSON-ready summary."""
         return {"weights": str(self.weights), "backend": self.backend, "channels": self.channels,
                 "imgsz": list(self.imgsz), "device": self.device, "mask_kind": self.mask_kind,
-                "settings": dict(self.settings)}
+                "pad_fill": None if self.pad_fill is None else list(self.pad_fill), "settings": dict(self.settings)}
 
 
 def _imgsz(v: Any) -> tuple[int, int]:
@@ -430,16 +436,12 @@ class TensorRTDetector(Detector):
         return y.float().cpu().numpy()
 
 
-MASK_KINDS = ("short", "long", "dual")
-
-
-def _recorded_mask_kind(value: Any, path: Path) -> str | None:
-    """A recorded mask kind, checked (None when absent)."""
-    if value in (None, "", "None", "none"):
-        return None
-    if str(value) not in MASK_KINDS:
-        raise WeightsError(f"{path}: records mask kind {value!r}; expected one of {MASK_KINDS}")
-    return str(value)
+def _record(values: Any, path: Path, channels: int | None = None, imgsz: Any = None) -> InputRecord:
+    """The input record stored in ``path`` (:mod:`pipeline.yolo.record`), a WeightsError when unreadable."""
+    try:
+        return read_input_record(values or {}, path, channels, imgsz)
+    except RecordError as exc:
+        raise WeightsError(str(exc)) from None
 
 
 def _load_torch(path: Path, device: str, threads: int | None = None) -> TorchDetector:
@@ -457,18 +459,17 @@ def _load_torch(path: Path, device: str, threads: int | None = None) -> TorchDet
     except Exception as exc:  # noqa: BLE001  a corrupt file, a non-checkpoint pickle, a missing class
         raise WeightsError(f"{path}: not a loadable ultralytics checkpoint ({type(exc).__name__}: {exc})") from exc
     model.eval()
-    channels = int(getattr(model, "yaml", {}).get("channels", 3))
     args = ckpt.get("train_args") or {}
-    imgsz = _imgsz(args.get("imgsz", 640))
+    rec = _record(getattr(model, "yaml", {}), path, 3, args.get("imgsz", 640))
     nc = int(getattr(model, "nc", 0) or 0)
-    kind = _recorded_mask_kind(getattr(model, "yaml", {}).get("mask_kind"), path)
     import torch
 
     from ultralytics.nn.tasks import RTDETRDetectionModel
 
     head = "rtdetr" if isinstance(model, RTDETRDetectionModel) else "yolo"
-    return TorchDetector(path, "torch", channels, imgsz, _names(getattr(model, "names", None), nc), device,
-                         mask_kind=kind, settings={"torch_threads": torch.get_num_threads()}, model=model, head=head)
+    return TorchDetector(path, "torch", rec.channels, rec.imgsz, _names(getattr(model, "names", None), nc), device,
+                         mask_kind=rec.mask_kind, settings={"torch_threads": torch.get_num_threads()}, model=model,
+                         head=head, pad_fill=rec.pad_fill)
 
 
 def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = False) -> OnnxDetector:
@@ -495,10 +496,9 @@ def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = Fa
     if "channels" in meta and str(meta["channels"]).isdigit() and int(meta["channels"]) != int(channels):
         raise ChannelMismatchError(f"{path}: the metadata says {meta['channels']} input channels but the graph input "
                                    f"{inp.name!r} has {channels}; re-export the model (`dvc repro export`)")
-    if isinstance(shape[2], int) and isinstance(shape[3], int):
-        imgsz = (shape[2], shape[3])
-    else:
-        imgsz = _imgsz(meta.get("imgsz", 640))
+    imgsz = (shape[2], shape[3]) if isinstance(shape[2], int) and isinstance(shape[3], int) else \
+        _imgsz(meta.get("imgsz", 640))  # the graph's own size first: it is what the session accepts
+    rec = _record(meta, path, int(channels), imgsz)
     out_shape = sess.get_outputs()[0].shape
     # RT-DETR's decoder exports (1, queries, 6): [cx, cy, w, h, score, class]; a YOLO head (1, 4 + nc, anchors)
     head = "rtdetr" if len(out_shape) == 3 and out_shape[-1] == 6 and "RTDETR" in str(meta.get("head", "RTDETR")) \
@@ -506,8 +506,8 @@ def _load_onnx(path: Path, device: str, threads: int | None, spinning: bool = Fa
     nc = out_shape[1] - 4 if head == "yolo" and len(out_shape) == 3 and isinstance(out_shape[1], int) else None
     dev = device if sess.get_providers()[0].startswith("CUDA") else "cpu"
     return OnnxDetector(path, "onnxruntime", int(channels), imgsz, _names(meta.get("names"), nc), dev,
-                        mask_kind=_recorded_mask_kind(meta.get("mask_kind"), path), settings=settings,
-                        session=sess, input_name=inp.name, head=head)
+                        mask_kind=rec.mask_kind, settings=settings, session=sess, input_name=inp.name, head=head,
+                        pad_fill=rec.pad_fill)
 
 
 def tensorrt_available() -> tuple[bool, str]:
@@ -561,9 +561,10 @@ def _load_engine(path: Path, device: str) -> TensorRTDetector:
         except Exception:  # noqa: BLE001  names and the mask kind are then unknown, not wrong
             sib_meta = {}
     names = names or sib_meta.get("names")
+    sib_meta.pop("channels", None)  # the engine's own binding says how many channels it takes
+    rec = _record(sib_meta, sibling, int(shape[1]), (int(shape[2]), int(shape[3])))
     return TensorRTDetector(path, "tensorrt", int(shape[1]), (int(shape[2]), int(shape[3])), _names(names, nc),
-                            str(dev), mask_kind=_recorded_mask_kind(sib_meta.get("mask_kind"), sibling),
-                            engine=eng, head=head)
+                            str(dev), mask_kind=rec.mask_kind, engine=eng, head=head, pad_fill=rec.pad_fill)
 
 
 def load_detector(

@@ -18,7 +18,9 @@ import torch
 import ultralytics.nn.tasks as _tasks
 from ultralytics.nn.tasks import DetectionModel, RTDETRDetectionModel, yaml_model_load
 
+from pipeline.contracts import pad_fill
 from pipeline.yolo.mga import MGA
+from pipeline.yolo.record import make_record, write_input_record
 
 log = logging.getLogger(__name__)
 
@@ -172,7 +174,8 @@ def model_yaml_for(variant: Mapping) -> str:
     return str(MGA_YAML) if fusion == "mga" else ARCH_YAML[arch]
 
 
-def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: bool = False) -> DetectionModel:
+def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: bool = False,
+                imgsz: Any = None) -> DetectionModel:
     """A freshly initialised (from scratch, nothing downloaded) model for an ablation variant.
 
     Args:
@@ -182,6 +185,7 @@ def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: b
         nc: number of classes.
         mga_hidden: hidden width of the MGA 3x3 conv (fusion 'mga' only).
         verbose: log ultralytics' layer table.
+        imgsz: the training size, for the input record (:mod:`pipeline.yolo.record`).
 
     Returns:
         ``MotionGuidedDetectionModel`` (mga), ``DetectionModel`` with a 4-channel first conv (concat),
@@ -200,12 +204,7 @@ def build_model(variant: Mapping, nc: int = 10, mga_hidden: int = 16, verbose: b
     else:
         cls = RTDETRDetectionModel if arch.startswith("rtdetr") else DetectionModel
         model = cls(ARCH_YAML[arch], ch=channels, nc=nc, verbose=verbose)
-    record_inputs(model, channels, variant.get("mask"))
+    # what the model reads, in model.yaml (pickled into every checkpoint): channels, mask kind, pad fill, size
+    fill = pad_fill(channels, str(variant["pad"])) if variant.get("pad") else None
+    write_input_record(model, make_record(channels, variant.get("mask"), fill, imgsz))
     return model
-
-
-def record_inputs(model: Any, channels: int, mask: str | None) -> None:
-    """Record what the model reads in ``model.yaml`` (pickled into every checkpoint, so the stream reads it back):
-    ``channels`` and ``mask_kind`` (the training mask of a 4-channel model; None for a colour-only one)."""
-    model.yaml["channels"] = int(channels)
-    model.yaml["mask_kind"] = str(mask) if int(channels) == INPUT_CHANNELS and mask else None

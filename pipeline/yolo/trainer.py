@@ -176,7 +176,8 @@ class _VariantModelMixin:
         ``weights`` loaded into it when given (resume: the EMA model of ``last.pt``)."""
         from pipeline.yolo.model import build_model
 
-        model = build_model(self.variant, nc=self.data["nc"], mga_hidden=self.mga_hidden, verbose=verbose and RANK == -1)
+        model = build_model(self.variant, nc=self.data["nc"], mga_hidden=self.mga_hidden, verbose=verbose and RANK == -1,
+                            imgsz=self.args.imgsz)
         model = self.set_model_names_for_load(model)
         if weights:
             model.load(weights)
