@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 
 from pipeline import contracts
-from pipeline.bench.record import machine, machine_line, write_record
+from pipeline.bench.record import machine, write_record
 from pipeline.env import versions
 
 log = logging.getLogger(__name__)
@@ -149,15 +149,12 @@ def bench_loader(out_dir: Path, n_images: int = 64, batches: int = 24, rounds: i
     doc["goal_met"] = bool(packed >= GOAL)
     best = max((k for k in ROWS if k != "jpeg_rgb_stock"), key=lambda k: doc["rows"][k]["images_per_s"])
     doc["fastest_4ch"] = best
-    doc["seconds"] = round(time.perf_counter() - t_all, 1)
-    return write_record(doc, out_dir, "loader", markdown)
+    return write_record(doc, out_dir, "loader", "Training dataloader benchmark", markdown, started=t_all)
 
 
 def markdown(doc: dict) -> list[str]:
-    """loader.md."""
-    m = doc["machine"]
-    L = [f"# Training dataloader benchmark ({m['date']})", "",
-         f"{machine_line(m)} ultralytics' training dataloader, imgsz {IMGSZ}, batch "
+    """loader.md below its title and machine line."""
+    L = [f"ultralytics' training dataloader, imgsz {IMGSZ}, batch "
          f"{BATCH}, workers {WORKERS}, mosaic and every training augmentation, {doc['setup']['images']} frames "
          f"(1344x756 packed to 640); medians of {doc['setup']['rounds']} alternating rounds of "
          f"{doc['setup']['batches_per_round']} batches, measured in one run of `python -m pipeline.bench loader`.", "",

@@ -47,7 +47,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline import contracts
-from pipeline.bench.record import machine, machine_line, write_record
+from pipeline.bench.record import machine, report_lines, write_record
 from pipeline.frontends import frontend_params, make_frontend
 from pipeline.io import atomic_write_text
 from pipeline.motion.frontend import LONG_MODES
@@ -232,16 +232,17 @@ def _goal_met(key: str, value: float) -> bool:
     return value <= bound if op == "<=" else value >= bound
 
 
+TITLE, NOTE = "Motion front-end benchmark", "a load above the CPU count means other work shared the CPUs"
+
+
 def write_markdown(doc: dict, path: Path) -> None:
-    """motion.md (:func:`markdown`) at ``path``."""
-    atomic_write_text(path, "\n".join(markdown(doc)) + "\n")
+    """motion.md (:func:`markdown` below its title and machine line) at ``path``."""
+    atomic_write_text(path, "\n".join(report_lines(doc, TITLE, markdown(doc), NOTE)) + "\n")
 
 
 def markdown(doc: dict) -> list[str]:
-    """motion.md."""
-    L = [f"# Motion front-end benchmark ({doc['machine']['date']})", "",
-         machine_line(doc["machine"], "a load above the CPU count means other work shared the CPUs")
-         + " OpenCV pinned to 1 thread; medians over "
+    """motion.md below its title and machine line."""
+    L = ["OpenCV pinned to 1 thread; medians over "
          f"frames with both references. Synthetic frames from `{doc['generator']}`. Measured in one run of "
          "`python -m pipeline.bench motion`.", "",
          "| resolution | sift_detect_ms | offline_frontend_ms | offline_ratio (goal <= 1.6) | orb_detect_ms | "
@@ -350,7 +351,6 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
         doc["real_texture"], doc["real_texture_goal"] = {"skipped": why}, {"skipped": why}
     doc["parallel_speedup_2_jobs"] = doc["parallel"]["parallel_speedup_2_jobs"]
     doc["peak_rss_mb_per_worker"] = doc["rss"]["peak_rss_mb_per_worker"]
-    doc["seconds"] = time.perf_counter() - t_all
     doc["notes"] = [
         "sift_detect_ms is measured at the processing resolution the stage uses (masks.max_side); at 1920x1080 the "
         "stage downscales to 1344 wide, so offline_ratio there compares like with like and the native-size SIFT "
@@ -370,5 +370,4 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
         "The 2 CPUs of this machine are shared with other work, so figures vary by some 10-30 % between runs; "
         "the ratios come from the same run.",
     ]
-    log.info("motion benchmark: %.0f s", doc["seconds"])
-    return write_record(doc, out_dir, "motion", markdown)
+    return write_record(doc, out_dir, "motion", TITLE, markdown, NOTE, started=t_all)

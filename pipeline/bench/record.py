@@ -6,8 +6,9 @@ import datetime as dt
 import logging
 import os
 import platform
+import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
 from pipeline.env import cpu_model
 from pipeline.io import atomic_write_json, atomic_write_text, ensure_dir
@@ -29,13 +30,24 @@ def machine_line(m: dict[str, Any], note: str = "") -> str:
             f"{m.get('loadavg_1min_end', float('nan')):.1f} at the end{f' ({note})' if note else ''}.")
 
 
-def write_record(doc: dict[str, Any], out_dir: Path, name: str,
-                 markdown: Callable[[dict[str, Any]], list[str]]) -> dict[str, Any]:
-    """Close ``doc["machine"]`` (the load average at the end: other work on shared cores skews the figures) and
-    write ``<name>.json`` and ``<name>.md`` (the lines ``markdown(doc)``) under ``out_dir``; returns ``doc``."""
+def report_lines(doc: dict[str, Any], title: str, body: list[str], note: str = "") -> list[str]:
+    """A benchmark's markdown: ``# title (date)``, the machine line (``note`` in brackets), then ``body``, whose
+    first line continues the machine's paragraph."""
+    m = doc["machine"]
+    return [f"# {title} ({m['date']})", "", machine_line(m, note)] + body
+
+
+def write_record(doc: dict[str, Any], out_dir: Path, name: str, title: str,
+                 body: Callable[[dict[str, Any]], list[str]], note: str = "",
+                 started: Optional[float] = None) -> dict[str, Any]:
+    """Close ``doc`` (``seconds`` since ``started`` when given, and the load average at the end: other work on shared
+    cores skews the figures) and write ``<name>.json`` and ``<name>.md`` (:func:`report_lines` of ``body(doc)``)
+    under ``out_dir``; returns ``doc``."""
+    if started is not None:
+        doc["seconds"] = round(time.perf_counter() - started, 1)
     doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
     ensure_dir(out_dir)
     atomic_write_json(out_dir / f"{name}.json", doc)
-    atomic_write_text(out_dir / f"{name}.md", "\n".join(markdown(doc)).rstrip("\n") + "\n")
+    atomic_write_text(out_dir / f"{name}.md", "\n".join(report_lines(doc, title, body(doc), note)).rstrip("\n") + "\n")
     log.info("wrote %s and %s", out_dir / f"{name}.json", out_dir / f"{name}.md")
     return doc

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.bench.motion import run_masks_stage, synthetic_frames, write_dataset
-from pipeline.bench.record import machine, machine_line, write_record
+from pipeline.bench.record import machine, write_record
 
 log = logging.getLogger(__name__)
 
@@ -57,15 +57,12 @@ def bench_masks_scale(cfg: Any, out_dir: Path, sequences: int = 6, frames: int =
     doc["projection"] = [{"setup": label, "cores": c,
                           "hours": round(VISDRONE_VID_FRAMES * per_frame / (c * eff) / 3600.0, 2)}
                          for label, c in PROJECTION]
-    doc["seconds"] = round(time.perf_counter() - t_all, 1)
-    return write_record(doc, out_dir, "masks", markdown)
+    return write_record(doc, out_dir, "masks", "Masks stage at VisDrone scale", markdown, started=t_all)
 
 
 def markdown(doc: dict) -> list[str]:
-    """masks.md."""
-    m = doc["machine"]
-    L = [f"# Masks stage at VisDrone scale ({m['date']})", "",
-         f"{machine_line(m)} Workload: {doc['workload']}; the stage itself "
+    """masks.md below its title and machine line."""
+    L = [f"Workload: {doc['workload']}; the stage itself "
          "(`python -m pipeline.masks`) in a subprocess, measured in one run of `python -m pipeline.bench masks`.", "",
          "| figure | value | goal | |", "|---|---|---|---|",
          f"| seconds, n_jobs=1 | {doc['seconds_1_job']:.1f} ({doc['frames']} frames, "

@@ -167,12 +167,11 @@ def bench(cfg: Any, out_dir: Path, n_frames: int = 48, rounds: int = 2, imgsz: i
     """Run :func:`bench_stream` and write ``stream.json`` and ``stream.md`` under ``out_dir``."""
     import tempfile
 
-    from pipeline.bench.record import machine, machine_line, write_record
+    from pipeline.bench.record import machine, write_record
 
     start = machine(opencv=cv2.__version__)
     with tempfile.TemporaryDirectory(prefix="bench_stream_") as td:
         rec = bench_stream(cfg, Path(td), n_frames, rounds, imgsz)
     rec["machine"] = start
-    return write_record(rec, out_dir, "stream", lambda r: [
-        f"# Stream benchmark ({r['machine']['date']})", "",
-        machine_line(r["machine"], "above the CPU count: other work shared the CPUs"), ""] + markdown_lines(r))
+    return write_record(rec, out_dir, "stream", "Stream benchmark", lambda r: [""] + markdown_lines(r),
+                        note="above the CPU count: other work shared the CPUs")

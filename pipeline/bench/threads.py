@@ -21,7 +21,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from pipeline.bench.record import machine, machine_line, write_record
+from pipeline.bench.record import machine, write_record
 
 log = logging.getLogger(__name__)
 
@@ -58,9 +58,8 @@ def bench_threads(cfg: Any, out: Path, run: str = "rgb", epochs: int = 0) -> dic
     doc.update({"threads_ultralytics_default": fewer, "seconds_ultralytics_default": round(t_fewer, 1),
                 "threads_all": n, "seconds_all": round(t_all, 1), "speedup_all_cores": round(t_fewer / t_all, 3),
                 "faster": "all cores (train.cpu_threads: 0)" if t_all < t_fewer else f"{fewer} threads"})
-    return write_record(doc, out, "threads", lambda d: [
-        f"# CPU training threads ({d['machine']['date']})", "",
-        f"{machine_line(d['machine'])} Run `{run}` of the `{doc['profile']}` profile, {doc['epochs']} "
+    return write_record(doc, out, "threads", "CPU training threads", lambda d: [
+        f"Run `{run}` of the `{doc['profile']}` profile, {doc['epochs']} "
         f"epochs at {doc['imgsz']} px, batch {doc['batch']}: the whole train stage, measured in one run of "
         "`python -m pipeline.bench threads`.", "",
         "| torch threads | seconds |", "|---|---|",
