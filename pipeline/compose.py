@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Sequence
 
 from pipeline.config import PARAMS_FILE, compose_params, setup_logging
-from pipeline.io import atomic_write_text
+from pipeline.io import OutputError, atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         log.info("%s is in sync with conf/", out)
         return 0
-    atomic_write_text(out, text)
+    try:
+        atomic_write_text(out, text)
+    except OutputError as exc:
+        log.error("%s", exc)
+        return 2
     log.info("wrote %s (%s)", out, " ".join(args.overrides) or "defaults")
     return 0
 
