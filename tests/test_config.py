@@ -107,19 +107,20 @@ def test_wrong_type_and_group_switch_are_one_clear_line(tmp_path, caplog):
     assert masks_main(["--params", str(p), "experiment=paper"]) == 2
 
 
-def test_cli_values_are_reported_as_cli_values(tmp_path):
+@pytest.mark.parametrize("override,where", [
+    ("train.epochs=abc", r"override 'train\.epochs=abc': train\.epochs: Value 'abc'"),
+    ("masks.mode=fast", r"override 'masks\.mode=fast': masks\.mode: 'fast' is not one of"),
+    ("ablation.variants.rgb={arch: yolov8n, mask: dual, channels: 3, fusion: none, pad: diagonal}",
+     r"override 'ablation\.variants\.rgb=\{.*\}': ablation\.variants\.rgb\.pad: 'diagonal'"),  # a parent key
+    (None, r"PARAMS: masks\.mode: 'fast'"),  # a bad value in the file names the file, not an override
+])
+def test_cli_values_are_reported_as_cli_values(tmp_path, override, where):
     """Issue 21.3: a bad value given on the command line names the override; one in the file names the file."""
     p = tmp_path / "params.yaml"
-    p.write_text(compose_params(["experiment=smoke"]))
-    with pytest.raises(ConfigError, match=r"^override 'train\.epochs=abc': train\.epochs: Value 'abc'"):
-        load_params(p, ["train.epochs=abc"])
-    with pytest.raises(ConfigError, match=r"^override 'masks\.mode=fast': masks\.mode: 'fast' is not one of"):
-        load_params(p, ["masks.mode=fast"])
-    with pytest.raises(ConfigError, match=r"^override 'train=\{epochs: abc\}'"):
-        load_params(p, ["train={epochs: abc}"])
-    p.write_text(p.read_text().replace("mode: offline", "mode: fast", 1))
-    with pytest.raises(ConfigError, match=rf"^{re.escape(str(p))}: masks\.mode: 'fast'"):
-        load_params(p, ["train.epochs=3"])
+    text = compose_params(["experiment=smoke"])
+    p.write_text(text if override else text.replace("mode: offline", "mode: fast", 1))
+    with pytest.raises(ConfigError, match="^" + where.replace("PARAMS", re.escape(str(p)))):
+        load_params(p, [override or "train.epochs=3"])
 
 
 def test_load_params_struct_mode(tmp_path):
