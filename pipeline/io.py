@@ -36,7 +36,8 @@ def output_error(path: str | Path, exc: OSError) -> OutputError:
         msg = f"{where}: read-only file system; choose another output folder"
     elif code in (errno.ENOTDIR, errno.EEXIST) or isinstance(exc, (NotADirectoryError, FileExistsError)):
         blocker = next((p for p in (path, *path.parents) if p.exists() and not p.is_dir()), where)
-        msg = f"{blocker}: is a file, but the output {path} needs a folder there; remove it or choose another path"
+        msg = (f"{blocker}: is a file, not a folder" + ("" if blocker == path else f" (the output is {path})")
+               + "; remove it or choose another output folder")
     else:
         msg = f"{where}: cannot write ({exc.strerror or exc})"
     return OutputError(msg)

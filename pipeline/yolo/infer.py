@@ -460,14 +460,16 @@ def _load_torch(path: Path, device: str, threads: int | None = None) -> TorchDet
         raise WeightsError(f"{path}: not a loadable ultralytics checkpoint ({type(exc).__name__}: {exc})") from exc
     model.eval()
     args = ckpt.get("train_args") or {}
-    rec = _record(getattr(model, "yaml", {}), path, 3, args.get("imgsz", 640))
+    rec = _record(getattr(model, "yaml", {}), path, 3)
+    # the size training ended with (ultralytics may round the requested one to the stride), else the record's
+    imgsz = _imgsz(args["imgsz"]) if args.get("imgsz") else (rec.imgsz or _imgsz(640))
     nc = int(getattr(model, "nc", 0) or 0)
     import torch
 
     from ultralytics.nn.tasks import RTDETRDetectionModel
 
     head = "rtdetr" if isinstance(model, RTDETRDetectionModel) else "yolo"
-    return TorchDetector(path, "torch", rec.channels, rec.imgsz, _names(getattr(model, "names", None), nc), device,
+    return TorchDetector(path, "torch", rec.channels, imgsz, _names(getattr(model, "names", None), nc), device,
                          mask_kind=rec.mask_kind, settings={"torch_threads": torch.get_num_threads()}, model=model,
                          head=head, pad_fill=rec.pad_fill)
 
