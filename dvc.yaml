@@ -38,11 +38,11 @@ stages:
     outs:
       - ${data.interim_dir}
 
-  masks:  # Algorithm 1 offline: SIFT + RANSAC per interval, short/long/dual masks (resumable cache)
+  masks:  # Algorithm 1 offline: SIFT + RANSAC per interval, a mask per kind of masks.kinds (resumable cache)
     cmd: python -m pipeline.masks
     deps:
       - pipeline/masks.py
-      - pipeline/frontends.py
+      - pipeline/frontend_config.py
       - pipeline/motion
       - pipeline/contracts.py
       - pipeline/config.py
@@ -78,10 +78,7 @@ stages:
       - ${evaluate.motion_state_dir}
 
   pack:  # colour + mask -> 4-channel PNGs at the training size, labels, dataset yaml (one per mask kind)
-    foreach:
-      - short
-      - long
-      - dual
+    foreach: ${masks.kinds}  # the registry of pipeline/motion/kinds.py (a test checks conf/masks against it)
     do:
       cmd: python -m pipeline.pack --kind ${item}
       deps:
@@ -99,13 +96,13 @@ stages:
         - ${data.packed_dir}/${item}:
             persist: true
 
-  online_masks:  # the val set re-packed with the online front end's dual masks, one set per long mode (asymmetric paradigm)
+  online_masks:  # the val set re-packed with the online front end's masks, every kind, one folder per long mode (asymmetric paradigm)
     foreach: ${evaluate.online_modes}
     do:
       cmd: python -m pipeline.online_masks --mode ${item}
       deps:
         - pipeline/online_masks.py
-        - pipeline/frontends.py
+        - pipeline/frontend_config.py
         - pipeline/motion
         - pipeline/contracts.py
         - pipeline/config.py
@@ -113,14 +110,14 @@ stages:
         - pipeline/io.py
         - ${data.interim_dir}
         - ${data.raw_dir}
-        - ${masks.out_dir}/dual
+        - ${masks.out_dir}   # every kind's offline masks (the mask IoU of each kind)
       params:
         - seed
         - masks
         - train.imgsz
         - data.packed_dir
       outs:
-        - ${data.packed_dir}/dual_online_${item}
+        - ${data.packed_dir}_online/${item}
 
   train:  # one run (a variant with a training seed), from scratch, ultralytics trainer subclass (resumes)
     foreach: ${ablation.runs}
@@ -133,10 +130,9 @@ stages:
         - pipeline/config.py
         - pipeline/schema.py
         - pipeline/io.py
-        # every mask kind: DVC cannot look the run's variant's mask up; one masks stage makes all three together
-        - ${data.packed_dir}/short
-        - ${data.packed_dir}/long
-        - ${data.packed_dir}/dual
+        # every mask kind (pack@<kind> of masks.kinds): DVC cannot look the run's variant's mask up; the folder holds
+        # the packed sets only (the online ones are beside it, pack's state is in .dvcignore)
+        - ${data.packed_dir}
       params:  # train.* that define the run; not device / cpu_threads (where it runs: a queued job on GPU k is
         # restored by `dvc repro` from DVC's run cache, see the README)
         - model
@@ -186,9 +182,7 @@ stages:
         - pipeline/io.py
         - ${train.out_dir}/${key}/weights/best.pt
         - ${train.out_dir}/${key}/data.yaml
-        - ${data.packed_dir}/short
-        - ${data.packed_dir}/long
-        - ${data.packed_dir}/dual
+        - ${data.packed_dir}    # every mask kind's packed set (as train)
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
         - ${evaluate.motion_state_dir}
       params:
@@ -250,7 +244,7 @@ stages:
       - pipeline/io.py
       - ${train.out_dir}/${item.variant}/weights/best.pt
       - ${train.out_dir}/${item.variant}/data.yaml
-      - ${data.packed_dir}/dual_online_${item.mode}
+      - ${data.packed_dir}_online/${item.mode}   # every kind's online val set of that mode
     params:
       - train.imgsz
       - train.batch
@@ -292,7 +286,7 @@ stages:
     cmd: python -m pipeline.latency
     deps:
       - pipeline/latency.py
-      - pipeline/frontends.py
+      - pipeline/frontend_config.py
       - pipeline/motion
       - pipeline/yolo
       - pipeline/timing.py
@@ -326,7 +320,7 @@ stages:
       - pipeline/runtime.py
       - pipeline/mot.py
       - pipeline/scoring.py
-      - pipeline/frontends.py
+      - pipeline/frontend_config.py
       - pipeline/motion
       - pipeline/yolo
       - pipeline/contracts.py
@@ -399,7 +393,7 @@ stages:
       - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames
       - ${train.out_dir}        # results.csv (training curves), data.yaml of dual_mga (its val images)
       - ${data.interim_dir}     # val manifest (mask figure frame)
-      - ${masks.out_dir}        # short/long/dual val masks (Fig. 3)
+      - ${masks.out_dir}        # val masks of every kind (Fig. 3)
       - ${data.packed_dir}/dual # val images (Fig. 4)
     params:
       - profile
@@ -412,6 +406,7 @@ stages:
       - train.out_dir
       - masks.out_dir
       - masks.intervals
+      - masks.kinds             # Fig. 3's panels
       - ablation.variants
       - ablation.runs
       - evaluate

@@ -62,6 +62,16 @@ masks:
   open_ksize: 3
   close_ksize: 7
   kernel_shape: ellipse
+  kinds:
+  - short
+  - long
+  - dual
+  - dual_hyst
+  warmup: longest
+  kind_params:
+    dual_hyst:
+      low: 0.7
+      close_ksize: 7
   n_jobs: 2
   backend: loky
   dask_scheduler: null

@@ -34,7 +34,7 @@ Libraries:
 - ``config``: params.yaml loading and checking, the stages' command line, one-line errors (exit 2).
 - ``contracts``: every on-disk format between the stages (the prose is ``docs/contracts.md``).
 - ``env``: the machine and runtime versions a measurement ran on.
-- ``frontends``: the one factory from ``masks.*`` to an offline or online motion front end.
+- ``frontend_config``: the one factory from ``masks.*`` to an offline or online motion front end.
 - ``io``: atomic file writing, and one-line errors for outputs that cannot be written.
 - ``mot``: multi-object tracking scores through TrackEval with the VisDrone-MOT rules.
 - ``paper``: the paper's own numbers (Section IV), as data.

@@ -26,8 +26,12 @@ CLASS_NAMES: tuple[str, ...] = (
 )
 """The 10 evaluated VisDrone classes; VisDrone category ``c`` (1..10) is class index ``c - 1`` everywhere."""
 
-MASK_KINDS: tuple[str, ...] = ("short", "long", "dual")
-"""The three masks of Algorithm 1, in the order the masks stage writes them (dual last)."""
+
+def mask_kinds(cfg: Any) -> tuple[str, ...]:
+    """The mask kinds of params.yaml (``masks.kinds``): the registry of :mod:`pipeline.motion.kinds` (the masks stage
+    refuses another list and a test holds conf/masks to it); read from params so that this module stays light."""
+    return tuple(str(k) for k in cfg.masks.kinds)
+
 
 SPLITS: tuple[str, ...] = ("train", "val")
 
@@ -319,7 +323,7 @@ def parse_packed_stem(stem: str) -> tuple[str, int]:
 
 
 def packed_dir(packed_root: str | Path, kind: str) -> Path:
-    """``<data.packed_dir>/<kind>``: one packed dataset (``short``, ``long``, ``dual``, ``dual_online_<mode>``)."""
+    """``<data.packed_dir>/<kind>``: one packed dataset per mask kind (``short``, ``long``, ``dual``, ...)."""
     return Path(packed_root) / kind
 
 
@@ -408,10 +412,16 @@ def read_yolo_labels(path: str | Path, width: int, height: int) -> tuple[np.ndar
     return np.stack([xc - w / 2, yc - h / 2, xc + w / 2, yc + h / 2], 1), a[:, 0].astype(int)
 
 
-def online_kind(mode: str) -> str:
-    """Packed dataset name of the val set re-packed with the online front end's dual masks (long-interval
-    ``mode``): ``dual_online_<mode>``, e.g. ``dual_online_cascade``."""
-    return f"dual_online_{mode}"
+def online_root(packed_root: str | Path) -> Path:
+    """``<data.packed_dir>_online``: the val sets re-packed with the online front end's masks (beside the packed
+    sets, not inside: the training stages depend on the whole ``<data.packed_dir>``, every mask kind)."""
+    return Path(f"{str(packed_root).rstrip('/')}_online")
+
+
+def online_packed(packed_root: str | Path, mode: str, kind: str = "dual") -> Path:
+    """``<data.packed_dir>_online/<mode>/<kind>``: the val set of mask ``kind`` from the online front end with
+    long-interval ``mode``, e.g. ``data/packed_online/cascade/dual``."""
+    return online_root(packed_root) / mode / kind
 
 
 def online_stats_path(packed: str | Path) -> Path:

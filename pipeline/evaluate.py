@@ -187,10 +187,10 @@ def run_online(cfg: Any, variant: str, mode: str) -> dict[str, Any]:
     from pipeline.yolo.validate import validate
 
     v, model, _, data = load(cfg, variant)
-    if int(v.channels) != 4 or str(v.mask) != "dual":
-        raise ConfigError(f"evaluate --online: {variant!r} is not a dual-mask motion variant (mask {v.mask}, "
-                          f"channels {v.channels}); only those see the online dual masks")
-    packed = contracts.packed_dir(cfg.data.packed_dir, contracts.online_kind(mode))
+    if int(v.channels) != 4:
+        raise ConfigError(f"evaluate --online: {variant!r} is not a motion variant (channels {v.channels}); only "
+                          "those see the online masks")
+    packed = contracts.online_packed(cfg.data.packed_dir, mode, str(v.mask))
     stats = contracts.read_json(contracts.online_stats_path(packed), f"run `dvc repro online_masks@{mode}`")
     with tempfile.TemporaryDirectory(prefix="evaluate-online-") as tmp:
         onl = validate(model, online_yaml(Path(tmp), packed, data), v.arch, int(cfg.train.imgsz),

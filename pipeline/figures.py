@@ -5,7 +5,8 @@
 Writes ``reports/figures/``:
 
 - ``pr_curves.png`` (Fig. 5): PR curves at IoU 0.5 of rgb, dual_mga_uniform_pad and dual_mga (evaluate's PR files);
-- ``mask_visualisation.png`` (Fig. 3): one val frame with its short, long and refined masks (the masks stage);
+- ``mask_visualisation.png`` (Fig. 3): one val frame with its short, long and refined masks, then every other kind of
+  ``masks.kinds`` (the masks stage);
 - ``qualitative.png`` (Fig. 4): rgb vs dual_mga on the val frames evaluate chose (evenly spread, no
   cherry-picking), from the detections evaluate wrote: yellow = only ours, green = only baseline, white = both;
 - ``training_curves.png``: training loss and val mAP per epoch of every configured run (``results.csv``), with each
@@ -100,7 +101,7 @@ def figure_pr(cfg: Any, entries: Mapping[str, Entry], path: Path, subtitle: str)
 
 
 def pick_mask_frame(cfg: Any, rows: Sequence[contracts.FrameRow]) -> contracts.FrameRow | None:
-    """The val frame for Fig. 3: all three masks present, the long interval reachable, most refined-mask pixels
+    """The val frame for Fig. 3: every kind's mask present, the long interval reachable, most refined-mask pixels
     (ties: first in manifest order). Reads only the dual masks."""
     import cv2
 
@@ -109,10 +110,11 @@ def pick_mask_frame(cfg: Any, rows: Sequence[contracts.FrameRow]) -> contracts.F
     for r in rows:
         if r.frame <= long_k:
             continue
-        paths = [contracts.mask_path(cfg.masks.out_dir, k, "val", r.sequence, r.frame) for k in contracts.MASK_KINDS]
-        if not all(p.is_file() for p in paths):
+        paths = {k: contracts.mask_path(cfg.masks.out_dir, k, "val", r.sequence, r.frame)
+                 for k in contracts.mask_kinds(cfg)}
+        if not all(p.is_file() for p in paths.values()):
             continue
-        m = cv2.imread(str(paths[2]), cv2.IMREAD_GRAYSCALE)
+        m = cv2.imread(str(paths["dual"]), cv2.IMREAD_GRAYSCALE)
         n = -1 if m is None else int(np.count_nonzero(m))
         if n > best_n:
             best, best_n = r, n
@@ -120,7 +122,8 @@ def pick_mask_frame(cfg: Any, rows: Sequence[contracts.FrameRow]) -> contracts.F
 
 
 def figure_masks(cfg: Any, path: Path, subtitle: str) -> Path:
-    """Fig. 3: (a) RGB frame, (b) short-term mask D_s, (c) long-term mask D_l, (d) refined motion mask M."""
+    """Fig. 3: (a) RGB frame, (b) short-term mask D_s, (c) long-term mask D_l, (d) refined motion mask M, then every
+    other kind of ``masks.kinds``."""
     import cv2
 
     title = "Mask visualisation (Fig. 3)"
@@ -129,19 +132,23 @@ def figure_masks(cfg: Any, path: Path, subtitle: str) -> Path:
         return placeholder(path, title, "missing: no val manifest; run `dvc repro ingest`")
     r = pick_mask_frame(cfg, contracts.read_manifest(cfg.data.interim_dir, "val"))
     if r is None:
-        return placeholder(path, title, f"missing: no val frame with short/long/dual masks under {cfg.masks.out_dir}; "
+        return placeholder(path, title, f"missing: no val frame with masks of every kind under {cfg.masks.out_dir}; "
                                         "run `dvc repro masks`")
     frame = cv2.imread(str(contracts.resolve(r.image)), cv2.IMREAD_COLOR)
     if frame is None:
         return placeholder(path, title, f"missing: cannot read {r.image}")
+    kinds = contracts.mask_kinds(cfg)
     masks = [cv2.imread(str(contracts.mask_path(cfg.masks.out_dir, k, "val", r.sequence, r.frame)),
-                        cv2.IMREAD_GRAYSCALE) for k in contracts.MASK_KINDS]
+                        cv2.IMREAD_GRAYSCALE) for k in kinds]
     s, l_ = cfg.masks.intervals.short, cfg.masks.intervals.long
-    titles = ["(a) Original RGB frame", f"(b) Short-term diff D_s (Δt={s})", f"(c) Long-term diff D_l (Δt={l_})",
-              "(d) Refined motion map M"]
+    paper = {"short": f"Short-term diff D_s (Δt={s})", "long": f"Long-term diff D_l (Δt={l_})",
+             "dual": "Refined motion map M"}  # the paper's panels; every other kind of masks.kinds after them
+    titles = ["(a) Original RGB frame"] + [f"({chr(ord('b') + i)}) {paper.get(k, f'mask kind `{k}`')}"
+                                           for i, k in enumerate(kinds)]
     plt = _plt()
     h, w = frame.shape[:2]
-    fig, axes = plt.subplots(1, 4, figsize=(16, 16 * h / w / 4 + 1.0))
+    n = 1 + len(kinds)
+    fig, axes = plt.subplots(1, n, figsize=(4 * n, 4 * n * h / w / n + 1.0))
     axes[0].imshow(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
     for ax, m in zip(axes[1:], masks):
         ax.imshow(m if m is not None else np.zeros((h, w)), cmap="gray", vmin=0, vmax=255)

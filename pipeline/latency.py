@@ -10,7 +10,7 @@ Protocol (single process, ``time.perf_counter``, torch and onnxruntime on all CP
 replayed in frame order (cyclically if they are short). A frame is *steady* when its chain (consecutive frame
 numbers) reaches back ``masks.intervals.long`` frames, i.e. the cascade has its full history; only steady frames
 are timed. The first ``export.latency_warmup`` steady frames are untimed warm-up, then ``export.latency_frames``
-frames are timed. First pass: per frame, the online front end (:func:`pipeline.frontends.make_frontend` mode
+frames are timed. First pass: per frame, the online front end (:func:`pipeline.frontend_config.make_frontend` mode
 ``online``, forced to ORB) and the offline front end (mode ``offline``: the very code that made the training
 masks, SIFT once per frame, each interval matched independently with its own RANSAC); the ORB masks are kept as the
 detectors' inputs. Then one pass per backend: on every frame each variant's detector runs (preprocess, network, NMS), in an
@@ -63,7 +63,7 @@ from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.contracts import FrameRow
 from pipeline.env import hardware, hardware_label, versions
-from pipeline.frontends import make_frontend, stream_id
+from pipeline.frontend_config import make_frontend, stream_id
 from pipeline.io import atomic_write_json
 from pipeline.timing import stats
 

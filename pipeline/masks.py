@@ -7,9 +7,10 @@
 For every frame t of every split (``<data.interim_dir>/<split>/manifest.csv``) and each interval k in
 ``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
 independently (SIFT, ratio test, RANSAC); frame t-k is warped onto t with a valid region, differenced, and the
-short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``):
+short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``), with every other mask kind of the
+registry (:mod:`pipeline.motion.kinds`, ``masks.kinds``):
 
-- ``<out_dir>/{short,long,dual}/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless;
+- ``<out_dir>/<kind>/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless, one folder per kind;
 - ``<out_dir>/stats/<split>/<seq>.json``: per frame and interval: ok/failed, reason, inliers, matches, mean
   inlier reprojection error (px at processing resolution) and H (at processing resolution, ``proc_size``);
 - ``<out_dir>/fingerprint.json`` (what the masks depend on) and ``<out_dir>/summary.json`` (totals and failed
@@ -27,7 +28,7 @@ the manifest, is a :class:`~pipeline.config.DataError`.
 frame by frame over each sequence), written in the same layout so that the same tools compare both. Online, every
 long-interval mode (``masks.online.long_mode=cascade|direct|refine``) and detector (``masks.online.features=orb|sift``)
 works; each combination has its own fingerprint, so give each its own ``masks.out_dir``. Both front ends
-come from :func:`pipeline.frontends.make_frontend`.
+come from :func:`pipeline.frontend_config.make_frontend`.
 
 Work unit: one sequence per job, so each frame's features are computed once and reused for every pair it is in
 (t with t-1 and t-5, and later as the reference of t+1 and t+5). Jobs run with joblib (``masks.n_jobs``,
@@ -39,7 +40,7 @@ is exact, and RANSAC is reseeded per pair from (seed, split, sequence, frame, in
 Resume and staleness (``out_dir`` is a DVC ``persist: true`` out): every file is written to a temporary file
 and moved into place (``os.replace``), so no truncated PNG is ever visible. ``fingerprint.json`` holds a hash of
 every mask parameter, the seed, the code version and OpenCV's version; when it differs from the current one the
-outputs are wiped and recomputed. Within a fingerprint, a frame is done when its three PNGs exist and its stats
+outputs are wiped and recomputed. Within a fingerprint, a frame is done when its PNG of every kind exists and its stats
 entry records the same input key (a digest of the bytes of frames t, t-short and t-long and the interval
 layout), so a rerun after a kill recomputes only unfinished frames (online mode: every frame of a sequence with an unfinished
 frame, since the cascade needs its history), and regenerated input frames are recomputed (file by file).
@@ -76,10 +77,9 @@ from omegaconf import DictConfig
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.contracts import MASK_KINDS as KINDS
 from pipeline.contracts import FrameRow, mask_path
 from pipeline.contracts import mask_stats_path as stats_path
-from pipeline.frontends import frontend_params, stream_id
+from pipeline.frontend_config import frontend_params, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp, ensure_dir, output_error
 from pipeline.motion.frontend import MODES, FrontEndParams, build_frontend
 from pipeline.motion.gmc import HomographyResult, single_thread_opencv
@@ -106,9 +106,16 @@ class StageParams:
     def long(self) -> int:
         return self.frontend.long
 
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The mask kinds written (the registry's, :mod:`pipeline.motion.kinds`)."""
+        return self.frontend.kinds.names
+
     def fingerprint(self) -> dict:
-        """What the outputs depend on: mode, parameters, code version and OpenCV version (SIFT may change)."""
-        doc = {"code": CODE_VERSION, "opencv": cv2.__version__, "mode": self.mode, "params": self.frontend.as_dict()}
+        """What the outputs depend on: mode, parameters (the kinds and theirs included), code version, each kind's
+        code version and OpenCV version (SIFT may change)."""
+        doc = {"code": CODE_VERSION, "opencv": cv2.__version__, "mode": self.mode, "params": self.frontend.as_dict(),
+               "kind_versions": self.frontend.kinds.versions()}
         doc["hash"] = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
         return doc
 
@@ -179,14 +186,15 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     def key(t: int) -> str:
         return "|".join([digest[t]] + [digest.get(t - k, "-") for k in (params.short, params.long)])
 
+    kinds = params.kinds
     existing = {kind: {p.name for p in (Path(job.out_dir) / kind / job.split / job.sequence).glob("*.png")}
-                for kind in KINDS}
+                for kind in kinds}
     frames_stats: dict[str, dict] = {}
     pending: list[int] = []
     for t in rows:
         name = f"{t:07d}.png"
         entry = old.get(str(t))
-        if entry is not None and entry.get("key") == key(t) and all(name in existing[k] for k in KINDS):
+        if entry is not None and entry.get("key") == key(t) and all(name in existing[k] for k in kinds):
             frames_stats[str(t)] = entry
         else:
             pending.append(t)
@@ -206,12 +214,12 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     for t in pending:
         t_frame = time.perf_counter()
         if params.mode == "offline":  # a resumed run starts mid-sequence: the references' features first
-            for k in (params.short, params.long):
+            for k in range(params.short, params.long + 1):  # every interval: the warm-up may use any k < long
                 if t - k in rows and not fe.has(t - k):
                     fe.observe(_decode(read(t - k), rows[t - k]), t - k)
         res = fe.push(_decode(read(t), rows[t]), t)
         masks = res.masks
-        for kind, mask in zip(KINDS, (masks.short, masks.long, masks.dual)):  # dual last
+        for kind, mask in masks.items():  # registry order
             atomic_imwrite(mask_path(job.out_dir, kind, job.split, job.sequence, t), mask,
                            [cv2.IMWRITE_PNG_COMPRESSION, 1])
         frames_stats[str(t)] = {
@@ -233,10 +241,10 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
 
 
 # ----------------------------------------------------------------------------------------------- driver
-def _prune(out: Path, manifests: dict[str, dict[str, list[FrameRow]]]) -> int:
+def _prune(out: Path, manifests: dict[str, dict[str, list[FrameRow]]], kinds: Sequence[str]) -> int:
     """Remove mask files and stats of splits/sequences/frames that are not in the manifests."""
     removed = 0
-    for kind in KINDS:
+    for kind in kinds:
         root = out / kind
         if not root.is_dir():
             continue
@@ -298,7 +306,7 @@ def prepare_output(out: Path, params: StageParams) -> Path:
     if out.exists() and not out.is_dir():
         raise output_error(out, NotADirectoryError(errno.ENOTDIR, "not a directory", str(out)))
     current = _fingerprint_hash(out)
-    has_masks = any((out / d).exists() for d in (*KINDS, "stats"))
+    has_masks = any((out / d).exists() for d in (*params.kinds, "stats"))
     work = out if current == fp["hash"] or not has_masks else stage
     if stage.exists() and (work == out or _fingerprint_hash(stage) != fp["hash"]):
         shutil.rmtree(stage)  # a staging folder of yet another fingerprint
@@ -395,7 +403,7 @@ def run(cfg: DictConfig) -> dict:
     log.info("masks (%s): %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", params.mode, len(jobs),
              sum(len(j.frames) for j in jobs), n_jobs, cfg.masks.backend, params.fingerprint()["hash"])
     results = run_jobs(jobs, params, n_jobs, str(cfg.masks.backend), cfg.masks.dask_scheduler)
-    removed = _prune(work, manifests)  # after the jobs: a failed run removes nothing
+    removed = _prune(work, manifests, params.kinds)  # after the jobs: a failed run removes nothing
     if removed:
         log.info("removed %d stale mask files/folders (not in the manifests)", removed)
     # summary.json is a DVC output: only what the inputs decide; what this run did goes to the run record

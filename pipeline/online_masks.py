@@ -4,18 +4,19 @@
     python -m pipeline.online_masks                                     # every mode of evaluate.online_modes
 
 The paper trains on offline SIFT masks (independent matching per interval) and serves with ORB and a homography
-cascade. This stage replays the exact online front end (:func:`pipeline.frontends.make_frontend` with mode
+cascade. This stage replays the exact online front end (:func:`pipeline.frontend_config.make_frontend` with mode
 ``online``, i.e. ``masks.online.*``) frame by frame over every val sequence of the manifest, in frame order (real
 frame numbers: a gap breaks the chain as it would online), once per long-interval mode in
 ``evaluate.online_modes``, and packs each frame with :func:`pipeline.contracts.pack_arrays` exactly as pack does
 (same colour bytes, the online mask in channel 4).
 
-Output, per mode, the dual masks only (what the dual-mask variants of ``evaluate.online_variants`` read):
-``<data.packed_dir>/dual_online_<mode>/`` (:func:`pipeline.contracts.online_kind`) with ``images/val/*.png``,
-``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "frames", "mask_iou" (mean IoU of the
-online and offline dual masks over the frames where either is set), "frontend_ms" {"mean", "median"} (this
-machine), "short_failures", "long_failures"}``. evaluate scores these sets for its online variants
-(``map50_online_<mode>``). Each folder is written beside its final place and moved in whole.
+Output, per mode and per mask kind of the registry (``masks.kinds``: the front end computes every kind in every
+mode): ``<data.packed_dir>_online/<mode>/<kind>/`` (:func:`pipeline.contracts.online_packed`) with
+``images/val/*.png``, ``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "kind",
+"frames", "mask_iou" (mean IoU of the online and offline masks of that kind over the frames where either is set),
+"frontend_ms" {"mean", "median"} (this machine), "short_failures", "long_failures"}``. evaluate scores the
+online-mask set of its variant's kind (``map50_online_<mode>``). Each mode's folder is written beside its final
+place and moved in whole.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.frontends import make_frontend, stream_id
+from pipeline.frontend_config import make_frontend, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json
 
 log = logging.getLogger("pipeline.online_masks")
@@ -44,12 +45,13 @@ NOT_A_FAILURE = ("missing_reference",)  # the start of a chain is not a failure
 
 
 def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
-    """Replay the online front end of long-interval ``mode`` over the val manifest, pack every frame into ``tmp``
-    and return the statistics."""
+    """Replay the online front end of long-interval ``mode`` over the val manifest, pack every frame of every mask
+    kind into ``tmp/<kind>`` and return the statistics by kind."""
     rows = contracts.read_manifest(cfg.data.interim_dir, SPLIT)
     imgsz = int(cfg.train.imgsz)
     fe = make_frontend(cfg, "online", long_mode=mode)
-    ious: list[float] = []
+    kinds = fe.params.kinds.names
+    ious: dict[str, list[float]] = {k: [] for k in kinds}
     ms: list[float] = []
     fails = {"short": 0, "long": 0}
     for seq, seq_rows in tqdm(contracts.by_sequence(rows).items(), desc=f"online masks ({mode})", unit="seq",
@@ -65,51 +67,59 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
             ms.append(float(res.timings["total_ms"]))
             fails["short"] += int(not res.short.ok and res.short.reason not in NOT_A_FAILURE)
             fails["long"] += int(not res.long.ok and res.long.reason not in NOT_A_FAILURE)
-            mask = res.masks.dual
-            offline = contracts.read_mask(contracts.mask_path(cfg.masks.out_dir, "dual", SPLIT, seq, r.frame),
-                                          r.height, r.width)
-            union = int(np.count_nonzero((mask > 0) | (offline > 0)))
-            if union:
-                ious.append(float(np.count_nonzero((mask > 0) & (offline > 0))) / union)
             stem = contracts.packed_stem(seq, r.frame)
-            atomic_imwrite(contracts.packed_image(tmp, SPLIT, stem), contracts.pack_arrays(img, mask, imgsz), PNG_PARAMS)
-            dst = contracts.packed_label(tmp, SPLIT, stem)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(contracts.labels_path(cfg.data.interim_dir, SPLIT, seq, r.frame), dst)
+            label = contracts.labels_path(cfg.data.interim_dir, SPLIT, seq, r.frame)
+            for kind in kinds:
+                mask = res.masks[kind]
+                offline = contracts.read_mask(contracts.mask_path(cfg.masks.out_dir, kind, SPLIT, seq, r.frame),
+                                              r.height, r.width)
+                union = int(np.count_nonzero((mask > 0) | (offline > 0)))
+                if union:
+                    ious[kind].append(float(np.count_nonzero((mask > 0) & (offline > 0))) / union)
+                out = tmp / kind
+                atomic_imwrite(contracts.packed_image(out, SPLIT, stem), contracts.pack_arrays(img, mask, imgsz),
+                               PNG_PARAMS)
+                dst = contracts.packed_label(out, SPLIT, stem)
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(label, dst)
     a = np.asarray(ms)
-    return {"mode": mode, "frames": int(a.size), "mask_iou": round(float(np.mean(ious)), 4) if ious else None,
-            "frontend_ms": {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)},
-            "short_failures": fails["short"], "long_failures": fails["long"]}
+    common = {"mode": mode, "frames": int(a.size),
+              "frontend_ms": {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)},
+              "short_failures": fails["short"], "long_failures": fails["long"]}
+    return {k: {**common, "kind": k, "mask_iou": round(float(np.mean(ious[k])), 4) if ious[k] else None}
+            for k in kinds}
 
 
 def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
-    """Write the online-mask val set of ``mode`` (default: every mode of ``evaluate.online_modes``); returns the
-    statistics by folder name."""
+    """Write the online-mask val sets of ``mode`` (default: every mode of ``evaluate.online_modes``), one per mask
+    kind; returns the statistics by folder (``<mode>/<kind>``)."""
     from pipeline.motion.frontend import LONG_MODES
 
     modes = [mode] if mode else [str(m) for m in cfg.evaluate.online_modes]
     for m in modes:
         if m not in LONG_MODES:
             raise ConfigError(f"--mode {m!r}: expected one of {LONG_MODES}")
-    root = Path(cfg.data.packed_dir)
+    root = contracts.online_root(cfg.data.packed_dir)
     root.mkdir(parents=True, exist_ok=True)
     out: dict[str, Any] = {}
     for m in modes:
-        name = contracts.online_kind(m)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=root))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{m}.", dir=root))
         try:
             stats = replay(cfg, m, tmp)
-            contracts.write_dataset_yaml(tmp, [SPLIT])
-            atomic_write_json(contracts.online_stats_path(tmp), stats)
-            final = contracts.packed_dir(root, name)
+            for kind, st in stats.items():
+                contracts.write_dataset_yaml(tmp / kind, [SPLIT])
+                atomic_write_json(contracts.online_stats_path(tmp / kind), st)
+            final = root / m
             if final.exists():
                 shutil.rmtree(final)
             os.replace(tmp, final)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-        out[name] = stats
-        log.info("%s: %d val frames, mask IoU with the offline masks %s, front end %.1f ms/frame", final,
-                 stats["frames"], stats["mask_iou"], stats["frontend_ms"]["mean"])
+        for kind, st in stats.items():
+            out[f"{m}/{kind}"] = st
+            log.info("%s: %d val frames, mask IoU with the offline masks %s, front end %.1f ms/frame",
+                     contracts.online_packed(cfg.data.packed_dir, m, kind), st["frames"], st["mask_iou"],
+                     st["frontend_ms"]["mean"])
     return out
 
 

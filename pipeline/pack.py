@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.contracts import INGEST_HINT, MASK_KINDS, pack_arrays, read_mask, resolve
+from pipeline.contracts import INGEST_HINT, mask_kinds, pack_arrays, read_mask, resolve
 from pipeline.io import atomic_imwrite, atomic_write_bytes, atomic_write_json, clean_stale_tmp
 
 log = logging.getLogger("pipeline.pack")
@@ -127,12 +127,12 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
 
     Args:
         cfg: the params (reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz).
-        kind: short | long | dual.
+        kind: a mask kind of ``masks.kinds`` (the registry of :mod:`pipeline.motion.kinds`).
         out_root: parent of the per-kind output folders (default ``data.packed_dir``).
         root: what relative paths in params and manifests are relative to (the repository root).
     """
-    if kind not in MASK_KINDS:
-        raise ConfigError(f"--kind {kind!r}: expected one of {list(MASK_KINDS)}")
+    if kind not in mask_kinds(cfg):
+        raise ConfigError(f"--kind {kind!r}: expected one of masks.kinds {list(mask_kinds(cfg))}")
     root = Path(root)
     out_root = resolve(cfg.data.packed_dir if out_root is None else out_root, root)
     out = out_root / kind
@@ -208,10 +208,10 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``python -m pipeline.pack --kind {short,long,dual} [key=value ...]``."""
+    """Command line: ``python -m pipeline.pack --kind <a kind of masks.kinds> [key=value ...]``."""
 
     def extra(parser: Any) -> None:
-        parser.add_argument("--kind", required=True, choices=MASK_KINDS, help="which motion mask to pack")
+        parser.add_argument("--kind", required=True, help="which motion mask to pack (a kind of masks.kinds)")
 
     return run_stage(
         "pipeline.pack",

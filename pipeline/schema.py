@@ -81,6 +81,9 @@ class MasksConf:
     open_ksize: int = MISSING
     close_ksize: int = MISSING
     kernel_shape: str = MISSING
+    kinds: List[str] = MISSING
+    warmup: str = MISSING
+    kind_params: Dict[str, Dict[str, Any]] = field(default_factory=dict)
     n_jobs: int = MISSING
     backend: str = MISSING
     dask_scheduler: Optional[str] = MISSING
@@ -209,11 +212,11 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "masks.mode": ("offline", "online"),
     "masks.features": ("sift", "orb"),
     "masks.kernel_shape": ("ellipse", "rect", "cross"),
+    "masks.warmup": ("none", "longest"),
     "masks.backend": ("loky", "threading", "multiprocessing", "dask"),
     "masks.online.features": ("sift", "orb"),
     "masks.online.long_mode": ("cascade", "direct", "refine"),
     "ablation.variants.*.arch": ("yolov8n", "yolov8s", "yolo11n", "rtdetr-l"),
-    "ablation.variants.*.mask": ("short", "long", "dual"),
     "ablation.variants.*.channels": (3, 4),
     "ablation.variants.*.fusion": ("none", "mga", "concat"),
     "ablation.variants.*.pad": ("channel_aware", "uniform"),
@@ -222,7 +225,15 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "track.trackers.*": ("bytetrack", "botsort_own_gmc", "botsort"),
     "track.classes.*": tuple(range(10)),
 }
-"""Keys with a fixed set of values (``*`` = every item of a dict or list)."""
+"""Keys with a fixed set of values (``*`` = every item of a dict or list). Each tuple is the code's own constant
+written out (this module stays import-light); tests/test_schema.py checks that they agree."""
+
+CHOICES_FROM: dict[str, str] = {
+    "ablation.variants.*.mask": "masks.kinds",
+}
+"""Keys whose values must be among another key's list: a variant's ``mask`` is one of ``masks.kinds`` (which the
+masks stage and a test hold equal to the registry of :mod:`pipeline.motion.kinds`, so that adding a kind edits no
+list here)."""
 
 OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.train", "ablation.variants.*.export")
 """Keys that conf/ may leave out (the schema's default applies)."""

@@ -14,7 +14,7 @@
   use is an error, never a silent CPU run.
 - ``--mask auto`` (default) runs the online front end exactly when the model takes 4 channels (or the tracker needs
   its homography); ``on``/``off`` force it and a contradiction with the weights is an error.
-- The front end is the online one of :func:`pipeline.frontends.make_frontend` with the ``masks.*`` settings of
+- The front end is the online one of :func:`pipeline.frontend_config.make_frontend` with the ``masks.*`` settings of
   ``--params`` (params.yaml; the composed defaults of conf/ when absent): ORB, one detection and one match per
   frame, H(t, t-long) by the configured long mode; masks are all zero until the history exists.
 - ``--pipeline`` (default): the read and the front end of frame t+1 run in a thread while the detector runs frame t
@@ -54,7 +54,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
-from pipeline.frontends import make_frontend
+from pipeline.frontend_config import make_frontend
+from pipeline.motion.kinds import KINDS
 from pipeline.io import OutputError, atomic_write_json, ensure_dir
 from pipeline.runtime import STAGES, OnlineRuntime, StreamError, drive, open_source, thread_split
 from pipeline.timing import stats
@@ -62,7 +63,7 @@ from pipeline.timing import stats
 log = logging.getLogger("pipeline.stream")
 
 MASK_MODES = ("auto", "on", "off")
-MASK_KINDS = ("dual", "short", "long")
+MASK_KINDS = KINDS  # every registered kind (pipeline.motion.kinds): the online front end computes them all
 TRACKERS = ("bytetrack", "botsort", "botsort_own_gmc")  # pipeline.yolo.track.TRACKERS (kept light: no import)
 FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "MJPG"}
 
@@ -195,6 +196,9 @@ def resolve_mask_kind(given: str | None, recorded: str | None, channels: int, we
                                        "(colour only, no mask); drop --mask-kind")
         return None
     if recorded is not None:
+        if recorded not in MASK_KINDS:
+            raise StreamError(f"{weights}: trained on {recorded!r} masks, which the front end does not compute "
+                              f"(registered kinds: {list(MASK_KINDS)}, pipeline/motion/kinds.py)")
         if given is not None and given != recorded:
             raise ChannelMismatchError(f"{weights}: --mask-kind {given}, but the weights were trained on {recorded} "
                                        "masks (recorded in the file); drop --mask-kind")

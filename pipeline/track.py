@@ -35,7 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage, variant as get_variant
 from pipeline.env import hardware_string
-from pipeline.frontends import make_frontend, stream_id
+from pipeline.frontend_config import make_frontend, stream_id
 from pipeline.io import atomic_write_json
 from pipeline.mot import MotBox, drop_in_regions, score
 from pipeline.runtime import OnlineRuntime

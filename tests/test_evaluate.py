@@ -64,7 +64,8 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     cfg.masks.min_inliers = 8
     train(cfg, "dual_mga")
     stats = online_masks(cfg)
-    assert list(stats) == [f"dual_online_{m}" for m in cfg.evaluate.online_modes]
+    kinds = list(cfg.masks.kinds)  # every kind in every long mode
+    assert list(stats) == [f"{m}/{k}" for m in cfg.evaluate.online_modes for k in kinds]
     m = run(cfg, "dual_mga")
     d = cfg.evaluate.metrics_dir
     assert json.loads(contracts.metrics_path(d, "dual_mga").read_text()) == json.loads(json.dumps(m))
@@ -79,7 +80,7 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
         on = run(cfg, "dual_mga", online=mode)
         assert json.loads(contracts.online_metrics_path(d, "dual_mga", mode).read_text()) == on
         assert 0 <= on["map50"] <= 1 and 0 <= on["mask_iou"] <= 1 and on["frames"] == 12
-        assert stats[f"dual_online_{mode}"]["frames"] == 12
+        assert all(stats[f"{mode}/{k}"]["frames"] == 12 and stats[f"{mode}/{k}"]["kind"] == k for k in kinds)
     pr = json.loads(contracts.pr_path(d, "dual_mga").read_text())["pr"]
     assert len(pr) == 101 and set(pr[0]) == {"recall", "precision"}
     assert all(math.isfinite(r["precision"]) for r in pr)

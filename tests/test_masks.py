@@ -13,7 +13,8 @@ from omegaconf import OmegaConf
 
 import pipeline.masks as masks_mod
 from pipeline.config import ConfigError, DataError
-from pipeline.masks import KINDS, mask_path, run, stats_path
+from pipeline.masks import mask_path, run, stats_path
+from pipeline.motion.kinds import KINDS
 from fixtures.texture import texture_sequence
 
 H, W = 144, 224
@@ -373,7 +374,7 @@ def test_dask_missing_extra_is_a_clear_error(stage, monkeypatch):
 
 def _replay_online(cfg, split: str, seq: str, n: int, raw: Path) -> dict[int, object]:
     """The online front end of ``cfg`` run by hand over the JPEGs of one sequence, as the stage decodes them."""
-    from pipeline.frontends import make_frontend, stream_id
+    from pipeline.frontend_config import make_frontend, stream_id
 
     fe = make_frontend(cfg, "online", stream=stream_id(split, seq))
     return {t: fe.push(cv2.imread(str(raw / split / seq / f"{t:07d}.jpg"), cv2.IMREAD_GRAYSCALE), t)

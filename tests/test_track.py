@@ -156,7 +156,7 @@ def test_our_homography_makes_no_second_motion_estimate(seq_env, monkeypatch):
 
 
 def test_homography_gmc_compensates_every_frame_with_an_estimate(seq_env):
-    from pipeline.frontends import make_frontend
+    from pipeline.frontend_config import make_frontend
     from pipeline.runtime import OnlineRuntime, open_source
     from pipeline.yolo.track import Tracker
 

@@ -1,6 +1,6 @@
 # Motion masks (paper Sec. III-C, Algorithm 1; online front end Sec. III-E).
 mode: offline                  # (str) offline: SIFT, each interval matched independently (training masks) | online: masks.online
-out_dir: data/masks            # (str) <out_dir>/{short,long,dual}/<split>/<seq>/<frame>.png and stats/<split>/<seq>.json
+out_dir: data/masks            # (str) <out_dir>/<kind>/<split>/<seq>/<frame>.png (every kind of masks.kinds) and stats/<split>/<seq>.json
 intervals:                     # (dict) frame-number offsets: interval k pairs frame t with frame t-k of the same sequence
   short: 1                     # (int) short interval (paper: 1)
   long: 5                      # (int) long interval (paper: 5)
@@ -16,6 +16,13 @@ blur_ksize: 5                  # (int) Gaussian kernel of the short branch (pape
 open_ksize: 3                  # (int) opening kernel of the long branch
 close_ksize: 7                 # (int) closing kernel of the fused mask
 kernel_shape: ellipse          # (str) morphology kernel shape: ellipse | rect | cross
+# Mask kinds (pipeline/motion/kinds.py): one folder of masks and one packed set per kind; dvc.yaml's pack foreach.
+kinds: [short, long, dual, dual_hyst]  # (list[str]) every registered kind, in registry order (a test checks; the masks stage refuses another list)
+warmup: longest                # (str) frames without a t-long reference: none (zero long/dual mask, Algorithm 1) | longest (the longest interval with a reference stands in; used by the kinds beyond the paper's only)
+kind_params:                   # (dict) the parameters of the kinds beyond Algorithm 1's, by kind
+  dual_hyst:                   # (dict) hysteresis on the differences, seeded by D_s AND D_l (see pipeline/motion/kinds.py)
+    low: 0.7                   # (float) the weak extent: both differences above low x their thresholds (tau_s blurred, tau_l)
+    close_ksize: 7             # (int) closing kernel of the grown mask
 n_jobs: 2                      # (int) joblib workers (results are bit-identical for any value)
 backend: loky                  # (str) joblib backend: loky (local processes) | threading | dask (a Dask cluster)
 dask_scheduler: null           # (str | null) dask scheduler address (tcp://host:port); null = a local cluster

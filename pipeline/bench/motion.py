@@ -48,7 +48,7 @@ from omegaconf import OmegaConf
 
 from pipeline import contracts
 from pipeline.bench.record import machine, report_lines, write_record
-from pipeline.frontends import frontend_params, make_frontend
+from pipeline.frontend_config import frontend_params, make_frontend
 from pipeline.io import atomic_write_text
 from pipeline.motion.frontend import LONG_MODES
 
@@ -176,7 +176,7 @@ _RSS_CHILD = """
 import json, sys
 import cv2
 from omegaconf import OmegaConf
-from pipeline.frontends import make_frontend
+from pipeline.frontend_config import make_frontend
 
 def hwm_kb():
     # VmHWM is the peak RSS of this process image (ru_maxrss would keep the parent's peak across fork+exec)

@@ -320,8 +320,8 @@ class Tally:
 
 
 def sources(cfg: Any) -> dict[str, tuple[str, dict]]:
-    """Mask source name -> (front-end mode, overrides of :func:`pipeline.frontends.make_frontend`)."""
-    from pipeline.frontends import frontend_params
+    """Mask source name -> (front-end mode, overrides of :func:`pipeline.frontend_config.make_frontend`)."""
+    from pipeline.frontend_config import frontend_params
 
     off = frontend_params(cfg, "offline")
     out: dict[str, tuple[str, dict]] = {"offline_sift": ("offline", {"features": "sift"})}
@@ -334,7 +334,7 @@ def sources(cfg: Any) -> dict[str, tuple[str, dict]]:
 
 def _true_h_masks(seq: RealTextureSequence, t: int, cfg: Any) -> np.ndarray:
     """Algorithm 1 with the true homographies, at the front ends' processing resolution, back at frame size."""
-    from pipeline.frontends import frontend_params
+    from pipeline.frontend_config import frontend_params
     from pipeline.motion.gmc import upscale_mask
 
     p = frontend_params(cfg, "offline")
@@ -356,7 +356,7 @@ def run_real_texture(cfg: Any, planes: Sequence[tuple[str, np.ndarray]], vehicle
                      only: Optional[Sequence[str]] = None) -> dict[str, Any]:
     """Generate ``sequences`` sequences and score every mask source (``only``: a subset) on them; returns
     ``{"sources": {name: summary}, "setup": {...}}``."""
-    from pipeline.frontends import frontend_params, make_frontend
+    from pipeline.frontend_config import frontend_params, make_frontend
     from pipeline.scene import sequence_seed
 
     p = frontend_params(cfg, "offline")

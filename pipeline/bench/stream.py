@@ -71,7 +71,7 @@ class _StandIn:
 
 def _run(cfg: Any, folder: Path, det: Any, pipelined: bool, max_frames: int | None = None) -> dict:
     """One pass of the stream loop over ``folder``: throughput and per-stage stats."""
-    from pipeline.frontends import make_frontend
+    from pipeline.frontend_config import make_frontend
     from pipeline.runtime import OnlineRuntime, drive, open_source
     from pipeline.timing import stats
 

@@ -3,6 +3,7 @@
 - :mod:`pipeline.motion.gmc`: features, homography H_{t,t-k} (RANSAC), warping with a valid region,
   compensated difference.
 - :mod:`pipeline.motion.dual`: Algorithm 1 (short, long and dual masks).
+- :mod:`pipeline.motion.kinds`: the registry of mask kinds (Algorithm 1's three and the fused kinds beyond it).
 - :mod:`pipeline.motion.frontend`: what both front ends share (parameters, result, seed rule, factory).
 - :mod:`pipeline.motion.offline`: the offline front end (independent matching per interval: the training masks).
 - :mod:`pipeline.motion.cascade`: the online front end (what runs on the drone): one detection per frame, H(t, t-long)
@@ -19,6 +20,7 @@ from pipeline.motion.frontend import (
     build_frontend,
     pair_seed,
 )
+from pipeline.motion.kinds import KINDS, REGISTRY, KindInputs, KindsParams, MaskKind, compute_kinds, register
 from pipeline.motion.gmc import (
     FAIL_REASONS,
     Features,
@@ -35,7 +37,8 @@ from pipeline.motion.gmc import (
 from pipeline.motion.offline import OfflineFrontEnd
 
 __all__ = [
-    "FAIL_REASONS", "Features", "FrontEnd", "FrontEndParams", "FrontEndResult", "HomographyResult", "LONG_MODES",
+    "FAIL_REASONS", "KINDS", "REGISTRY", "KindInputs", "KindsParams", "MaskKind", "compute_kinds", "register",
+    "Features", "FrontEnd", "FrontEndParams", "FrontEndResult", "HomographyResult", "LONG_MODES",
     "MODES", "MaskParams", "MotionMasks", "OfflineFrontEnd", "OnlineFrontEnd", "build_frontend", "compensated_diff",
     "corner_error", "detect_features", "dual_interval_mask", "estimate_homography", "masks_from_pairs", "pair_seed",
     "processing_size", "single_thread_opencv", "to_gray", "warp_with_valid",

@@ -51,8 +51,8 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from pipeline.motion.dual import MotionMasks, masks_from_pairs
 from pipeline.motion.frontend import LONG_MODES, FrontEndParams, FrontEndResult, pair_seed
+from pipeline.motion.kinds import kinds_from_pairs
 from pipeline.motion.gmc import (
     Features,
     HomographyResult,
@@ -238,6 +238,24 @@ class OnlineFrontEnd:
         return HomographyResult(H / H[2, 2], True, min(long_res.inliers, mid.inliers),
                                 min(long_res.matches, mid.matches), float("nan"), "")
 
+    def _warm(self, ref_s: Optional[np.ndarray], res_s: HomographyResult
+              ) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
+        """Warm-up (no usable t-long pair): the pair of the longest interval short <= k < long that this long mode
+        can give (its product, direct match or refined product of k frames), and k."""
+        p = self.params
+        for k in range(p.long - 1, p.short - 1, -1):
+            if k == p.short:
+                return ((ref_s, res_s), k) if ref_s is not None and res_s.ok else (None, 0)
+            if self._ref(k) is None:
+                continue
+            if p.long_mode == "refine":
+                ref, res, _ = self._refine(k)
+            else:
+                ref, res = (self._cascade if p.long_mode == "cascade" else self._direct)(k)
+            if ref is not None and res.ok:
+                return (ref, res), k
+        return None, 0
+
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult:
         """Add the next frame (BGR or grey) and return its masks. ``frame_number`` defaults to a counter."""
         p = self.params
@@ -280,11 +298,14 @@ class OnlineFrontEnd:
         if h_short.reason == "size_mismatch":
             ref_s = ref_l = None
             res_s = res_l = h_short
+        warm, warm_k = None, 0
+        if p.kinds.warmup == "longest" and (ref_l is None or not res_l.ok) and h_short.reason != "size_mismatch":
+            warm, warm_k = self._warm(ref_s, res_s)
         t5 = time.perf_counter()
-        masks = masks_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
-                                 (ref_l, res_l) if ref_l is not None else None, p.mask)
-        if masks.dual.shape != full_shape:
-            masks = MotionMasks(*(upscale_mask(m, full_shape) for m in (masks.short, masks.long, masks.dual)))
+        masks = kinds_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
+                                 (ref_l, res_l) if ref_l is not None else None, p.mask, p.kinds, warm, warm_k)
+        if masks.shape != full_shape:
+            masks = masks.map(lambda m: upscale_mask(m, full_shape))
         t6 = time.perf_counter()
         ms = lambda a, b: 1000.0 * (b - a)  # noqa: E731
         timings = {"prep_ms": ms(t0, t1), "detect_ms": ms(t1, t2), "match_ms": ms(t2, t4), "long_ms": ms(t4, t5),

@@ -11,7 +11,7 @@ interval, hence an all-zero dual mask.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Iterator, Mapping, Optional, Sequence
 
 import cv2
 import numpy as np
@@ -48,19 +48,41 @@ class MaskParams:
         return cv2.getStructuringElement(KERNEL_SHAPES[self.kernel_shape], (int(size), int(size)))
 
 
-@dataclass(frozen=True, eq=False)
-class MotionMasks:
-    """The three masks of one frame (uint8, 0/255, same size)."""
+class MotionMasks(Mapping[str, np.ndarray]):
+    """One frame's masks by kind (uint8, 0/255, same size), in the order they were computed; ``m.dual`` is
+    ``m["dual"]``. Algorithm 1 gives the three masks short, long and dual; the front ends compute every kind of
+    :mod:`pipeline.motion.kinds`."""
 
-    short: np.ndarray
-    long: np.ndarray
-    dual: np.ndarray
+    def __init__(self, masks: Mapping[str, np.ndarray]) -> None:
+        self._masks = dict(masks)
+
+    def __getitem__(self, kind: str) -> np.ndarray:
+        return self._masks[kind]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._masks)
+
+    def __len__(self) -> int:
+        return len(self._masks)
+
+    def __getattr__(self, kind: str) -> np.ndarray:
+        try:
+            return self.__dict__["_masks"][kind]
+        except KeyError:
+            raise AttributeError(f"no {kind!r} mask (kinds: {list(self.__dict__.get('_masks', {}))})") from None
+
+    def map(self, fn: Callable[[np.ndarray], np.ndarray]) -> "MotionMasks":
+        """The same kinds with ``fn`` applied to each mask (e.g. resized to the frame size)."""
+        return MotionMasks({k: fn(m) for k, m in self._masks.items()})
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return next(iter(self._masks.values())).shape
 
     @staticmethod
-    def zeros(shape: tuple[int, int]) -> "MotionMasks":
+    def zeros(shape: tuple[int, int], kinds: Sequence[str] = ("short", "long", "dual")) -> "MotionMasks":
         """All-zero masks (a frame with neither reference)."""
-        z = np.zeros(shape, np.uint8)
-        return MotionMasks(z, z.copy(), z.copy())
+        return MotionMasks({k: np.zeros(shape, np.uint8) for k in kinds})
 
 
 def short_mask(diff: Optional[np.ndarray], params: MaskParams, shape: tuple[int, int]) -> np.ndarray:
@@ -78,6 +100,12 @@ def long_mask(diff: Optional[np.ndarray], params: MaskParams, shape: tuple[int, 
         return np.zeros(shape, np.uint8)
     raw = cv2.threshold(diff, float(params.tau_l), 255, cv2.THRESH_BINARY)[1]
     return cv2.morphologyEx(raw, cv2.MORPH_OPEN, params.kernel(params.open_ksize))
+
+
+def fused_mask(d_s: np.ndarray, d_l: np.ndarray, params: MaskParams) -> np.ndarray:
+    """M = Close(D_s AND D_l, K_close): Algorithm 1's fusion of the two binarised masks."""
+    inter = cv2.bitwise_and(d_s, d_l)
+    return cv2.morphologyEx(inter, cv2.MORPH_CLOSE, params.kernel(params.close_ksize))
 
 
 def dual_interval_mask(
@@ -102,10 +130,8 @@ def dual_interval_mask(
     d_s = short_mask(diff_short, params, shape)
     d_l = long_mask(diff_long, params, shape)
     if diff_short is None or diff_long is None:
-        return MotionMasks(d_s, d_l, np.zeros(shape, np.uint8))
-    inter = cv2.bitwise_and(d_s, d_l)
-    fused = cv2.morphologyEx(inter, cv2.MORPH_CLOSE, params.kernel(params.close_ksize))
-    return MotionMasks(d_s, d_l, fused)
+        return MotionMasks({"short": d_s, "long": d_l, "dual": np.zeros(shape, np.uint8)})
+    return MotionMasks({"short": d_s, "long": d_l, "dual": fused_mask(d_s, d_l, params)})
 
 
 def masks_from_pairs(

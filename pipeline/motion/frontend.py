@@ -21,6 +21,7 @@ import numpy as np
 
 from pipeline.motion.dual import MaskParams, MotionMasks
 from pipeline.motion.gmc import FEATURE_KINDS, HomographyResult
+from pipeline.motion.kinds import KindsParams
 
 MODES = ("offline", "online")
 LONG_MODES = ("cascade", "direct", "refine")  # online H(t, t-long): product of short H's | direct match | refined
@@ -35,14 +36,15 @@ def pair_seed(seed: int, stream: str, frame: int, k: int) -> int:
 
 @dataclass(frozen=True)
 class FrontEndParams:
-    """Plain values of a front end (build one from config with :func:`pipeline.frontends.frontend_params`).
+    """Plain values of a front end (build one from config with :func:`pipeline.frontend_config.frontend_params`).
 
     ``features``/``max_features``: detector and keypoint cap (offline: SIFT 4000; online: ORB 500). ``max_side``
     bounds the processing resolution (0/None: native); masks come back at the frame size. ``window``,
     ``long_mode``, ``refine_radius_px`` and ``refine_reproj_px`` are the online front end's: short homographies
     kept, how H(t, t-long) is obtained (:data:`LONG_MODES`), and for ``refine`` the largest correction a tracked
     point may make to the cascade's prediction and the RANSAC inlier threshold of the tracked points (px at
-    processing resolution; tracked points are sub-pixel, so the threshold is tighter than ``reproj``).
+    processing resolution; tracked points are sub-pixel, so the threshold is tighter than ``reproj``). ``kinds``:
+    which mask kinds are computed (:mod:`pipeline.motion.kinds`), their parameters and the warm-up rule.
     """
 
     mask: MaskParams = field(default_factory=MaskParams)
@@ -60,6 +62,7 @@ class FrontEndParams:
     long_mode: str = "cascade"
     refine_radius_px: float = 8.0
     refine_reproj_px: float = 0.5
+    kinds: KindsParams = field(default_factory=KindsParams)
 
     def __post_init__(self) -> None:
         if not 1 <= self.short < self.long:
@@ -91,7 +94,7 @@ class FrontEndParams:
 
 @dataclass(frozen=True, eq=False)
 class FrontEndResult:
-    """One frame's output: the three masks at the frame size, the short and long H results (at the processing
+    """One frame's output: the masks of every kind at the frame size, the short and long H results (at the processing
     resolution ``proc_shape``), and the timings in ms (``total_ms`` and the front end's own stages)."""
 
     masks: MotionMasks

@@ -16,8 +16,8 @@ from typing import Optional
 
 import numpy as np
 
-from pipeline.motion.dual import MotionMasks, masks_from_pairs
 from pipeline.motion.frontend import FrontEndParams, FrontEndResult, pair_seed
+from pipeline.motion.kinds import kinds_from_pairs
 from pipeline.motion.gmc import (
     Features,
     HomographyResult,
@@ -69,6 +69,23 @@ class OfflineFrontEnd:
         """Keep the features of a reference frame (no masks)."""
         self._kept[int(frame_number)] = self._prepare(frame)
 
+    def _warm(self, t: int, cur: _Kept, short_pair: Optional[tuple[np.ndarray, HomographyResult]],
+              short_res: HomographyResult) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
+        """Warm-up (no usable t-long pair): the pair of the longest interval short <= k < long whose reference is
+        kept and whose homography succeeds (matched independently, seeded like any pair), and k."""
+        p = self.params
+        for k in range(p.long - 1, p.short - 1, -1):
+            if k == p.short:
+                return (short_pair, k) if short_pair is not None and short_res.ok else (None, 0)
+            ref = self._kept.get(t - k)
+            if ref is None or ref.full_shape != cur.full_shape:
+                continue
+            res = estimate_homography(ref.feats, cur.feats, p.ratio, p.reproj, p.min_inliers,
+                                      seed=pair_seed(p.seed, self.stream, t, k))
+            if res.ok:
+                return (ref.gray, res), k
+        return None, 0
+
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult:
         """Masks of the next frame (BGR or grey); ``frame_number`` defaults to a counter."""
         p = self.params
@@ -92,10 +109,13 @@ class OfflineFrontEnd:
                 pair = (ref.gray, res)
             pairs.append(pair)
             results.append(res)
+        warm, warm_k = None, 0
+        if p.kinds.warmup == "longest" and (pairs[1] is None or not results[1].ok):
+            warm, warm_k = self._warm(t, cur, pairs[0], results[0])
         t2 = time.perf_counter()
-        masks = masks_from_pairs(cur.gray, pairs[0], pairs[1], p.mask)
-        if masks.dual.shape != cur.full_shape:
-            masks = MotionMasks(*(upscale_mask(m, cur.full_shape) for m in (masks.short, masks.long, masks.dual)))
+        masks = kinds_from_pairs(cur.gray, pairs[0], pairs[1], p.mask, p.kinds, warm, warm_k)
+        if masks.shape != cur.full_shape:
+            masks = masks.map(lambda m: upscale_mask(m, cur.full_shape))
         for old in [n for n in self._kept if n < t - p.long]:  # frames are pushed in order: never needed again
             del self._kept[old]
         t3 = time.perf_counter()

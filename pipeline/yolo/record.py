@@ -3,7 +3,7 @@
 One record, one writer (:func:`write_input_record`), one reader (:func:`read_input_record`):
 
 - ``channels``: 3 (colour) or 4 (colour + motion mask);
-- ``mask_kind``: the training mask of a 4-channel model (``short`` | ``long`` | ``dual``), ``None`` for colour only;
+- ``mask_kind``: the training mask of a 4-channel model (a kind of ``masks.kinds``), ``None`` for colour only;
 - ``pad_fill``: the letterbox fill per channel it was trained with (``[114, 114, 114, 0]`` channel-aware,
   ``[114, 114, 114, 114]`` for the uniform-pad ablation); ``None`` in weights that predate the record, which then
   get the channel-aware fill (:func:`pipeline.contracts.pad_fill`), as before;
@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-from pipeline.contracts import MASK_KINDS
 
 KEYS = ("channels", "mask_kind", "pad_fill", "imgsz")
 
@@ -39,8 +38,10 @@ class InputRecord:
     imgsz: Optional[tuple[int, int]] = None
 
     def __post_init__(self) -> None:
-        if self.mask_kind is not None and self.mask_kind not in MASK_KINDS:
-            raise RecordError(f"mask kind {self.mask_kind!r}: expected one of {MASK_KINDS}")
+        # the form only: which kinds exist is the registry's (pipeline.motion.kinds, not imported by pipeline.yolo);
+        # the stream checks that its front end computes the recorded kind
+        if self.mask_kind is not None and not str(self.mask_kind).isidentifier():
+            raise RecordError(f"mask kind {self.mask_kind!r}: expected a mask-kind name (masks.kinds)")
         if self.pad_fill is not None and len(self.pad_fill) != self.channels:
             raise RecordError(f"pad_fill {list(self.pad_fill)} has {len(self.pad_fill)} values for "
                               f"{self.channels} channels")

@@ -1,5 +1,7 @@
 """The one factory from config to a motion front end: ``masks.*`` of params.yaml -> offline or online front end.
 
+(``pipeline/motion/frontend.py`` is the front ends' shared code; this module is what turns params.yaml into one.)
+
 Every user of a front end builds it here (the masks stage, online_masks, latency, stream, tracking, the benchmarks),
 so offline and online masks are computed from the same Algorithm 1 parameters and the same seed rule.
 
@@ -30,6 +32,26 @@ def mask_params(cfg: DictConfig) -> Any:
         raise ConfigError(f"masks: {exc}") from exc
 
 
+def kinds_params(cfg: DictConfig) -> Any:
+    """The mask kinds to compute (``masks.kinds``, which must list every registered kind of
+    :mod:`pipeline.motion.kinds`, in its order), their ``masks.kind_params`` and ``masks.warmup``, as a
+    KindsParams."""
+    from omegaconf import OmegaConf
+
+    from pipeline.motion.kinds import KINDS, KindsParams
+
+    m = cfg.masks
+    names = tuple(str(k) for k in m.kinds)
+    if names != KINDS:
+        raise ConfigError(f"masks.kinds: {list(names)} is not the registry's {list(KINDS)} "
+                          "(pipeline/motion/kinds.py); list every registered kind, in its order, in conf/masks")
+    params = OmegaConf.to_container(m.kind_params, resolve=True) if m.kind_params is not None else {}
+    try:
+        return KindsParams(names, {str(k): dict(v or {}) for k, v in params.items()}, str(m.warmup))
+    except ValueError as exc:
+        raise ConfigError(f"masks: {exc}") from exc
+
+
 def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) -> Any:
     """FrontEndParams of ``mode`` from ``seed`` and ``masks.*``; ``overrides`` replace single fields
     (e.g. ``features="sift"`` for the online loop with SIFT). Bad values are a ConfigError naming the key."""
@@ -40,7 +62,7 @@ def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) ->
     m = cfg.masks
     common = dict(mask=mask_params(cfg), short=int(m.intervals.short), long=int(m.intervals.long),
                   ratio=float(m.ratio), reproj=float(m.ransac_reproj_px), min_inliers=int(m.min_inliers),
-                  max_side=int(m.max_side or 0) or None, seed=int(cfg.seed))
+                  max_side=int(m.max_side or 0) or None, seed=int(cfg.seed), kinds=kinds_params(cfg))
     if mode == "offline":
         specific = dict(features=str(m.features), max_features=int(m.max_features))
     else:

@@ -1,0 +1,227 @@
+"""The registry of mask kinds: every list of kinds in the project follows :data:`REGISTRY`.
+
+A kind is a name, a pure function of one frame's :class:`KindInputs` (the compensated differences of Algorithm 1 and
+its binarised masks D_s, D_l) and its own config keys (``masks.kind_params.<name>.*``, with the defaults given
+here). Algorithm 1's three masks are entries like any other::
+
+    short  D_s = Threshold(GaussianBlur(Delta_s), tau_s)
+    long   D_l = Open(Threshold(Delta_l, tau_l))
+    dual   M   = Close(D_s AND D_l)                    (the paper's fusion; zero without both references)
+
+The masks stage writes one folder per kind, pack and online_masks one packed set per kind, dvc.yaml's ``pack``
+foreach runs over ``masks.kinds`` (conf/masks; a test checks it equals :data:`KINDS`), and the ablation's
+``mask`` may name any kind. Adding a kind is one function, one :func:`register` call below and its config
+(``masks.kinds`` and, if it has parameters, ``masks.kind_params.<name>``)::
+
+    def _mine(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+        return cv2.bitwise_or(x.d_s, x.d_l)             # uint8 0/255 of x.shape
+
+    register(MaskKind("mine", _mine, "D_s OR D_l"))
+
+Kinds are computed in the order of :data:`KINDS`; a function sees the inputs only (never another kind's output),
+so the order does not matter. ``version`` enters the masks' fingerprint: bump it when a kind's function changes
+what it computes.
+
+Warm-up (``masks.warmup``): a frame without a t-long reference (frames 2..long of a sequence, or after a gap or a
+reset) has no Delta_l; Algorithm 1 gives it a zero long and dual mask, and the paper's kinds keep that. With
+``warmup: longest`` the front ends also compute ``diff_warm`` = Delta_{t,t-k} for the longest k < long that has a
+reference (k = short included: frame 2 gets Delta_{t,t-1}); kinds beyond the paper's may use it in place of Delta_l.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Optional
+
+import cv2
+import numpy as np
+
+from pipeline.motion.dual import MaskParams, MotionMasks, fused_mask, long_mask, short_mask
+from pipeline.motion.gmc import HomographyResult, compensated_diff
+
+WARMUP_MODES = ("none", "longest")  # masks.warmup
+
+
+@dataclass(frozen=True, eq=False)
+class KindInputs:
+    """What every kind of one frame is computed from (uint8 arrays of ``shape``, at processing resolution).
+
+    ``diff_short`` / ``diff_long``: Delta_{t,short} and Delta_{t,long}, None without that reference (or a failed
+    homography). ``diff_warm``: only with ``masks.warmup: longest`` and no Delta_l: Delta_{t,t-warm_k} for the
+    longest interval ``warm_k`` < long that has a reference (else None). ``d_s`` / ``d_l``: Algorithm 1's binarised
+    short and long masks (zero without their difference)."""
+
+    shape: tuple[int, int]
+    params: MaskParams
+    diff_short: Optional[np.ndarray]
+    diff_long: Optional[np.ndarray]
+    d_s: np.ndarray
+    d_l: np.ndarray
+    diff_warm: Optional[np.ndarray] = None
+    warm_k: int = 0
+
+    def zeros(self) -> np.ndarray:
+        return np.zeros(self.shape, np.uint8)
+
+
+KindFn = Callable[[KindInputs, Mapping[str, Any]], np.ndarray]
+
+
+@dataclass(frozen=True)
+class MaskKind:
+    """One registered kind: ``fn(inputs, its config) -> uint8 0/255 mask``; ``defaults`` are its config keys
+    (``masks.kind_params.<name>.*``); ``paper``: one of Algorithm 1's three (kept exactly as the paper's)."""
+
+    name: str
+    fn: KindFn
+    doc: str
+    defaults: Mapping[str, Any] = field(default_factory=dict)
+    paper: bool = False
+    version: int = 1
+
+
+REGISTRY: dict[str, MaskKind] = {}
+
+
+def register(kind: MaskKind) -> MaskKind:
+    """Add ``kind`` to the registry (a name may be registered once)."""
+    if kind.name in REGISTRY:
+        raise ValueError(f"mask kind {kind.name!r} is registered twice")
+    if not kind.name.isidentifier():
+        raise ValueError(f"mask kind {kind.name!r}: a name must be an identifier (it is a folder and a CLI value)")
+    REGISTRY[kind.name] = kind
+    return kind
+
+
+# ------------------------------------------------------------------------------------------ Algorithm 1's kinds
+def _short(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    return x.d_s
+
+
+def _long(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    return x.d_l
+
+
+def _dual(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    if x.diff_short is None or x.diff_long is None:  # Algorithm 1: no fused mask without both references
+        return x.zeros()
+    return fused_mask(x.d_s, x.d_l, x.params)
+
+
+register(MaskKind("short", _short, "D_s: blurred short-interval difference > tau_s (Algorithm 1)", paper=True))
+register(MaskKind("long", _long, "D_l: long-interval difference > tau_l, opened (Algorithm 1)", paper=True))
+register(MaskKind("dual", _dual, "Close(D_s AND D_l) (Algorithm 1, the paper's fusion)", paper=True))
+
+
+# ------------------------------------------------------------------------------------------ kinds beyond the paper
+def hysteresis_fuse(ds_img: np.ndarray, dl_img: np.ndarray, params: MaskParams, low: float, close_ksize: int,
+                    seeds: np.ndarray) -> np.ndarray:
+    """The connected parts of the weak extent {blur(Delta_s) > low*tau_s AND Delta_l > low*tau_l} that hold a seed
+    pixel, OR the seeds, then closed with ``close_ksize``."""
+    k = int(params.blur_ksize)
+    weak_s = cv2.GaussianBlur(ds_img, (k, k), 0) > low * float(params.tau_s)
+    weak_l = dl_img > low * float(params.tau_l)
+    extent = (weak_s & weak_l).astype(np.uint8) | (seeds > 0).astype(np.uint8)
+    n, labels = cv2.connectedComponents(extent, connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[np.unique(labels[seeds > 0])] = True
+    keep[0] = False
+    grown = np.where(keep[labels], 255, 0).astype(np.uint8)
+    return cv2.morphologyEx(grown, cv2.MORPH_CLOSE, params.kernel(int(close_ksize)))
+
+
+def _dual_hyst(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    """Hysteresis on the differences: the AND of Algorithm 1 seeds the parts of the mover where both intervals pass
+    ``low`` x their thresholds. Warm-up: without Delta_l, the longest existing interval stands in for it."""
+    dl_img = x.diff_long if x.diff_long is not None else x.diff_warm
+    if x.diff_short is None or dl_img is None:
+        return x.zeros()
+    d_l = x.d_l if x.diff_long is not None else long_mask(dl_img, x.params, x.shape)
+    seeds = cv2.bitwise_and(x.d_s, d_l)
+    return hysteresis_fuse(x.diff_short, dl_img, x.params, float(c["low"]), int(c["close_ksize"]), seeds)
+
+
+register(MaskKind("dual_hyst", _dual_hyst,
+                  "hysteresis on the differences seeded by D_s AND D_l, closed; warm-up from the longest interval",
+                  defaults={"low": 0.7, "close_ksize": 7}))
+
+
+KINDS: tuple[str, ...] = tuple(REGISTRY)
+"""Every registered kind, in registry order (Algorithm 1's three first)."""
+PAPER_KINDS: tuple[str, ...] = tuple(k for k, v in REGISTRY.items() if v.paper)
+
+
+# ------------------------------------------------------------------------------------------ computing them
+@dataclass(frozen=True)
+class KindsParams:
+    """Which kinds a front end computes, each kind's config (defaults filled in) and the warm-up rule."""
+
+    names: tuple[str, ...] = KINDS
+    params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    warmup: str = "none"
+
+    def __post_init__(self) -> None:
+        unknown = [k for k in self.names if k not in REGISTRY]
+        if unknown:
+            raise ValueError(f"mask kinds {unknown} are not registered (pipeline/motion/kinds.py: {list(KINDS)})")
+        if self.warmup not in WARMUP_MODES:
+            raise ValueError(f"warmup {self.warmup!r} is not one of {WARMUP_MODES}")
+        for name, conf in self.params.items():
+            if name not in REGISTRY:
+                raise ValueError(f"kind_params.{name}: no such mask kind (registered: {list(KINDS)})")
+            extra = sorted(set(conf) - set(REGISTRY[name].defaults))
+            if extra:
+                raise ValueError(f"kind_params.{name}: unknown keys {extra} (its keys: {sorted(REGISTRY[name].defaults)})")
+
+    def config(self, name: str) -> dict[str, Any]:
+        """The config of kind ``name``: its defaults, overridden by ``params[name]``."""
+        return {**REGISTRY[name].defaults, **dict(self.params.get(name, {}))}
+
+    def versions(self) -> dict[str, int]:
+        """Kind -> code version (the masks' fingerprint)."""
+        return {k: REGISTRY[k].version for k in self.names}
+
+
+def compute_kinds(diff_short: Optional[np.ndarray], diff_long: Optional[np.ndarray], params: MaskParams,
+                  kinds: KindsParams, shape: Optional[tuple[int, int]] = None, diff_warm: Optional[np.ndarray] = None,
+                  warm_k: int = 0) -> MotionMasks:
+    """Every kind of ``kinds`` for one frame from its compensated differences (``None`` = no such reference)."""
+    present = [d for d in (diff_short, diff_long, diff_warm) if d is not None]
+    if shape is None:
+        if not present:
+            raise ValueError("compute_kinds: every difference is missing; pass shape=(h, w)")
+        shape = present[0].shape
+    for d in present:
+        if d.dtype != np.uint8 or d.shape != tuple(shape):
+            raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
+    x = KindInputs(tuple(shape), params, diff_short, diff_long, short_mask(diff_short, params, shape),
+                   long_mask(diff_long, params, shape),
+                   diff_warm if (kinds.warmup == "longest" and diff_long is None) else None, int(warm_k))
+    return MotionMasks({k: REGISTRY[k].fn(x, kinds.config(k)) for k in kinds.names})
+
+
+def warm_interval(available: Callable[[int], bool], short: int, long: int) -> Optional[int]:
+    """The longest interval k (short <= k < long) whose reference exists, or None."""
+    for k in range(long - 1, short - 1, -1):
+        if available(k):
+            return k
+    return None
+
+
+Pair = Optional[tuple[np.ndarray, HomographyResult]]  # (reference grey frame, its H onto the current frame)
+
+
+def _diff(cur: np.ndarray, pair: Pair) -> Optional[np.ndarray]:
+    if pair is None or not pair[1].ok:
+        return None
+    return compensated_diff(cur, pair[0], pair[1].H)
+
+
+def kinds_from_pairs(cur: np.ndarray, short: Pair, long: Pair, params: MaskParams, kinds: KindsParams,
+                     warm: Pair = None, warm_k: int = 0) -> MotionMasks:
+    """Every kind from the homographies (:func:`pipeline.motion.dual.masks_from_pairs` for all kinds): each
+    reference warped onto ``cur``, differenced, then :func:`compute_kinds`. A missing pair or failed result is a
+    missing difference; ``warm`` (the longest interval ``warm_k`` < long with a reference) is used only when
+    ``long`` gives none and ``kinds.warmup`` is ``longest``."""
+    d_l = _diff(cur, long)
+    d_w = _diff(cur, warm) if d_l is None and kinds.warmup == "longest" else None
+    return compute_kinds(_diff(cur, short), d_l, params, kinds, cur.shape, d_w, warm_k)

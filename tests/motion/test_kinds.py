@@ -1,0 +1,135 @@
+"""The registry of mask kinds: Algorithm 1's three exactly, the kinds beyond it, the warm-up rule, the front ends."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.motion import FrontEndParams, LONG_MODES, MaskParams, build_frontend, dual_interval_mask
+from pipeline.motion import kinds as K
+from pipeline.motion.gmc import HomographyResult
+from fixtures.texture import texture_sequence
+
+P = MaskParams()
+SHAPE = (120, 160)
+
+
+def _diffs(seed=0):
+    rng = np.random.default_rng(seed)
+    ds = rng.integers(0, 40, SHAPE).astype(np.uint8)
+    dl = rng.integers(0, 60, SHAPE).astype(np.uint8)
+    ds[40:70, 50:90] = 90  # a mover both intervals see
+    dl[40:70, 50:90] = 120
+    return ds, dl
+
+
+def test_registry_shape():
+    assert K.KINDS[:3] == ("short", "long", "dual") == K.PAPER_KINDS
+    assert set(K.KINDS) == set(K.REGISTRY) and len(K.KINDS) > 3
+    for name, kind in K.REGISTRY.items():
+        assert kind.name == name and name.isidentifier() and kind.doc
+    with pytest.raises(ValueError, match="twice"):
+        K.register(K.MaskKind("dual", lambda x, c: x.d_s, "again"))
+
+
+def test_paper_kinds_are_algorithm_1_exactly():
+    ds, dl = _diffs()
+    kp = K.KindsParams()
+    for a, b in ((ds, dl), (ds, None), (None, dl)):
+        ref = dual_interval_mask(a, b, P, SHAPE)
+        got = K.compute_kinds(a, b, P, kp, SHAPE)
+        assert list(got) == list(K.KINDS)
+        for k in K.PAPER_KINDS:
+            assert np.array_equal(got[k], ref[k]), k
+    # the warm-up difference never reaches the paper's kinds
+    warm = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl, warm_k=4)
+    assert not warm.dual.any() and not warm.long.any() and np.array_equal(warm.short, dual_interval_mask(ds, None, P).short)
+
+
+def test_every_kind_is_a_binary_mask_and_zero_without_references():
+    ds, dl = _diffs(1)
+    for warmup in K.WARMUP_MODES:
+        kp = K.KindsParams(warmup=warmup)
+        for m in K.compute_kinds(ds, dl, P, kp).values():
+            assert m.shape == SHAPE and m.dtype == np.uint8 and set(np.unique(m)) <= {0, 255}
+        assert not any(m.any() for m in K.compute_kinds(None, None, P, kp, SHAPE).values())
+
+
+def test_fused_kind_keeps_more_of_a_mover_than_the_and():
+    """dual_hyst: the AND seeds the parts of a mover where both differences pass the weak thresholds."""
+    ds = np.zeros(SHAPE, np.uint8)
+    dl = np.zeros(SHAPE, np.uint8)
+    ds[40:70, 50:90] = 10   # the mover's body: below tau_s (12) but above 0.7 x tau_s after the blur
+    dl[40:70, 50:90] = 20   # below tau_l (25), above 0.7 x tau_l
+    ds[50:56, 60:66] = 60   # an edge both intervals see: the seed
+    dl[50:56, 60:66] = 90
+    ds[5:20, 5:20] = 10     # weak motion without a seed: not kept
+    dl[5:20, 5:20] = 20
+    m = K.compute_kinds(ds, dl, P, K.KindsParams())
+    assert m.dual[52, 62] and not m.dual[45, 55]
+    assert m.dual_hyst[45, 55] and m.dual_hyst[52, 62] and not m.dual_hyst[10, 10]
+    assert np.count_nonzero(m.dual_hyst) > 10 * np.count_nonzero(m.dual)
+
+
+def test_warmup_rule():
+    ds, dl = _diffs(2)
+    assert K.warm_interval(lambda k: k <= 3, 1, 5) == 3
+    assert K.warm_interval(lambda k: False, 1, 5) is None
+    off = K.compute_kinds(ds, None, P, K.KindsParams(warmup="none"), SHAPE, diff_warm=dl, warm_k=3)
+    on = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl, warm_k=3)
+    assert not off.dual_hyst.any() and on.dual_hyst.any() and not on.dual.any()
+    # with t-long there, the warm-up difference is not used at all
+    a = K.compute_kinds(ds, dl, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=np.zeros(SHAPE, np.uint8))
+    b = K.compute_kinds(ds, dl, P, K.KindsParams(warmup="none"), SHAPE)
+    assert all(np.array_equal(a[k], b[k]) for k in K.KINDS)
+
+
+def test_kinds_params_validated():
+    with pytest.raises(ValueError, match="not registered"):
+        K.KindsParams(names=("short", "triple"))
+    with pytest.raises(ValueError, match="warmup"):
+        K.KindsParams(warmup="always")
+    with pytest.raises(ValueError, match="unknown keys"):
+        K.KindsParams(params={"dual_hyst": {"nope": 1}})
+    assert K.KindsParams(params={"dual_hyst": {"low": 0.5}}).config("dual_hyst")["low"] == 0.5
+
+
+def test_kinds_from_pairs_missing_and_failed():
+    cur = np.full(SHAPE, 200, np.uint8)
+    ref = np.zeros(SHAPE, np.uint8)
+    ok = HomographyResult(np.eye(3), True, 50, 60, 0.1, "")
+    bad = HomographyResult(np.eye(3), False, 0, 0, float("nan"), "too_few_inliers")
+    kp = K.KindsParams(warmup="longest")
+    m = K.kinds_from_pairs(cur, (ref, ok), (ref, bad), P, kp, warm=(ref, ok), warm_k=3)
+    assert m.short.all() and not m.long.any() and not m.dual.any() and m.dual_hyst.all()
+    m = K.kinds_from_pairs(cur, (ref, ok), None, P, kp)
+    assert not m.dual_hyst.any()
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return texture_sequence(180, 240, n=8, seed=7, targets=4)
+
+
+@pytest.mark.parametrize("mode", ["offline", *LONG_MODES])
+def test_front_ends_give_every_kind_and_warm_up(seq, mode):
+    """Offline and every online long mode compute every registered kind; with warm-up, frames 3..long get the
+    fused kind from the longest interval while the paper's dual stays zero (Algorithm 1)."""
+    kw = dict(max_side=None, kinds=K.KindsParams(warmup="longest"))
+    if mode != "offline":
+        kw.update(features="orb", max_features=800, long_mode=mode)
+    fe = build_frontend(FrontEndParams(**kw), "offline" if mode == "offline" else "online")
+    res = [fe.push(f, t) for t, f in enumerate(seq.frames, start=1)]
+    for r in res:
+        assert list(r.masks) == list(K.KINDS)
+    for t in (3, 4, 5):
+        assert not res[t - 1].masks.dual.any() and res[t - 1].masks.dual_hyst.any(), t
+    assert not res[0].masks.dual_hyst.any()
+    assert res[6].masks.dual.any()
+    # without warm-up the fused kind starts blind, like the AND
+    fe = build_frontend(FrontEndParams(**{**kw, "kinds": K.KindsParams(warmup="none")}),
+                        "offline" if mode == "offline" else "online")
+    cold = [fe.push(f, t) for t, f in enumerate(seq.frames, start=1)]
+    assert not any(cold[t - 1].masks.dual_hyst.any() for t in range(1, 6))
+    for t in range(6, len(seq.frames) + 1):
+        for k in K.KINDS:
+            assert np.array_equal(cold[t - 1].masks[k], res[t - 1].masks[k]), (mode, t, k)
