@@ -1,19 +1,21 @@
 # The DAG from raw video to the paper's tables. Every stage is one module: `python -m pipeline.<stage> --help`.
 # Stages read only params.yaml (composed from conf/ by `python -m pipeline.compose` or `dvc exp run -S ...`) and talk
 # to each other only through files (pipeline/contracts.py, docs/contracts.md). Each stage's `deps` list its own
-# module plus the project modules it imports (tests/test_architecture.py checks them against the imports).
+# module plus every project file it imports (transitively, file by file), and its `params` the keys it reads (key by
+# key; a foreach stage only its own run's entry): tests/test_architecture.py derives both from the source and its
+# failure message prints the lists to paste. So an edit reruns only the stages that import or read it.
 stages:
   synth:  # embedded default data: synthetic drone video in the VisDrone2019-VID layout (no-op for real data)
     cmd: python -m pipeline.synth
     deps:
-      - pipeline/synth.py
-      - pipeline/scene.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/io.py
+      - pipeline/scene.py
+      - pipeline/schema.py
+      - pipeline/synth.py
     params:
-      - seed
+      - data.raw_dir
       - data.source
       - synth
     outs:
@@ -22,38 +24,46 @@ stages:
   ingest:  # VisDrone-VID folders or zips -> per-split frame manifest, YOLO labels, tracks, ignored regions, summary
     cmd: python -m pipeline.ingest
     deps:
-      - pipeline/ingest.py
-      - pipeline/visdrone.py
       - pipeline/archive.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
+      - pipeline/ingest.py
       - pipeline/io.py
+      - pipeline/schema.py
+      - pipeline/visdrone.py
       - ${data.raw_dir}
     params:
-      - data.raw_dir
       - data.interim_dir
-      - data.splits
+      - data.n_jobs
+      - data.raw_dir
       - data.skip_bad
+      - data.splits
     outs:
       - ${data.interim_dir}
 
   masks:  # Algorithm 1 offline: SIFT + RANSAC per interval, a mask per kind of masks.kinds (resumable cache)
     cmd: python -m pipeline.masks
     deps:
-      - pipeline/masks.py
-      - pipeline/frontend_config.py
-      - pipeline/motion
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
+      - pipeline/frontend_config.py
       - pipeline/io.py
+      - pipeline/masks.py
+      - pipeline/motion/__init__.py
+      - pipeline/motion/cascade.py
+      - pipeline/motion/dual.py
+      - pipeline/motion/frontend.py
+      - pipeline/motion/gmc.py
+      - pipeline/motion/kinds.py
+      - pipeline/motion/offline.py
+      - pipeline/schema.py
       - ${data.interim_dir}
       - ${data.raw_dir}
     params:
-      - seed
+      - data.interim_dir
       - data.splits
       - masks
+      - seed
     outs:
       - ${masks.out_dir}:
           persist: true
@@ -61,19 +71,22 @@ stages:
   motion_state:  # moving or static, for every ground-truth box (synthetic truth, or tracks + the masks' homographies)
     cmd: python -m pipeline.motion_state
     deps:
-      - pipeline/motion_state.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/io.py
+      - pipeline/motion_state.py
+      - pipeline/schema.py
       - ${data.interim_dir}
       - ${data.raw_dir}
       - ${masks.out_dir}
     params:
+      - data.interim_dir
+      - data.raw_dir
       - data.splits
-      - masks.intervals
       - evaluate.motion_state_dir
       - evaluate.motion_threshold_px_per_frame
+      - masks.intervals.long
+      - masks.out_dir
     outs:
       - ${evaluate.motion_state_dir}
 
@@ -82,16 +95,21 @@ stages:
     do:
       cmd: python -m pipeline.pack --kind ${item}
       deps:
-        - pipeline/pack.py
-        - pipeline/contracts.py
         - pipeline/config.py
-        - pipeline/schema.py
+        - pipeline/contracts.py
         - pipeline/io.py
+        - pipeline/pack.py
+        - pipeline/schema.py
         - ${data.interim_dir}
         - ${masks.out_dir}/${item}
       params:
-        - train.imgsz
+        - data.interim_dir
+        - data.n_jobs
         - data.packed_dir
+        - data.splits
+        - masks.kinds
+        - masks.out_dir
+        - train.imgsz
       outs:
         - ${data.packed_dir}/${item}:
             persist: true
@@ -101,21 +119,46 @@ stages:
     do:
       cmd: python -m pipeline.online_masks --mode ${item}
       deps:
-        - pipeline/online_masks.py
-        - pipeline/frontend_config.py
-        - pipeline/motion
-        - pipeline/contracts.py
         - pipeline/config.py
-        - pipeline/schema.py
+        - pipeline/contracts.py
+        - pipeline/frontend_config.py
         - pipeline/io.py
+        - pipeline/motion/__init__.py
+        - pipeline/motion/cascade.py
+        - pipeline/motion/dual.py
+        - pipeline/motion/frontend.py
+        - pipeline/motion/gmc.py
+        - pipeline/motion/kinds.py
+        - pipeline/motion/offline.py
+        - pipeline/online_masks.py
+        - pipeline/schema.py
         - ${data.interim_dir}
         - ${data.raw_dir}
         - ${masks.out_dir}   # every kind's offline masks (the mask IoU of each kind)
       params:
-        - seed
-        - masks
-        - train.imgsz
+        - data.interim_dir
         - data.packed_dir
+        - evaluate.online_modes
+        - masks.blur_ksize
+        - masks.close_ksize
+        - masks.features
+        - masks.intervals
+        - masks.kernel_shape
+        - masks.kind_params
+        - masks.kinds
+        - masks.max_features
+        - masks.max_side
+        - masks.min_inliers
+        - masks.online
+        - masks.open_ksize
+        - masks.out_dir
+        - masks.ransac_reproj_px
+        - masks.ratio
+        - masks.tau_l
+        - masks.tau_s
+        - masks.warmup
+        - seed
+        - train.imgsz
       outs:
         - ${data.packed_dir}_online/${item}
 
@@ -124,35 +167,43 @@ stages:
     do:
       cmd: python -m pipeline.train --run ${key}
       deps:
-        - pipeline/train.py
-        - pipeline/yolo
-        - pipeline/contracts.py
         - pipeline/config.py
-        - pipeline/schema.py
+        - pipeline/contracts.py
         - pipeline/io.py
+        - pipeline/schema.py
+        - pipeline/train.py
+        - pipeline/yolo/__init__.py
+        - pipeline/yolo/data.py
+        - pipeline/yolo/mga.py
+        - pipeline/yolo/model.py
+        - pipeline/yolo/offline.py
+        - pipeline/yolo/record.py
+        - pipeline/yolo/trainer.py
+        - pipeline/yolo/yolov8n-mga.yaml
         # every mask kind (pack@<kind> of masks.kinds): DVC cannot look the run's variant's mask up; the folder holds
         # the packed sets only (the online ones are beside it, pack's state is in .dvcignore)
         - ${data.packed_dir}
       params:  # train.* that define the run; not device / cpu_threads (where it runs: a queued job on GPU k is
         # restored by `dvc repro` from DVC's run cache, see the README)
+        - data.packed_dir
         - model
-        - train.epochs
         - train.batch
-        - train.nbs
-        - train.imgsz
-        - train.optimizer
-        - train.lr0
-        - train.warmup_epochs
-        - train.workers
         - train.close_mosaic
-        - train.mosaic
+        - train.epochs
+        - train.fliplr
         - train.hsv_h
         - train.hsv_s
         - train.hsv_v
-        - train.fliplr
+        - train.imgsz
+        - train.lr0
+        - train.mosaic
+        - train.nbs
+        - train.optimizer
+        - train.out_dir
         - train.patience
         - train.plots
-        - train.out_dir
+        - train.warmup_epochs
+        - train.workers
         - ablation.runs.${key}
         - ablation.variants.${item.variant}
       outs:  # not persist (DVC's run cache skips persistent outputs); an interrupted run resumes from its copy in
@@ -172,29 +223,52 @@ stages:
     do:
       cmd: python -m pipeline.evaluate --run ${key}
       deps:
-        - pipeline/evaluate.py
-        - pipeline/scoring.py
-        - pipeline/yolo
-        - pipeline/contracts.py
         - pipeline/config.py
-        - pipeline/schema.py
+        - pipeline/contracts.py
         - pipeline/env.py
+        - pipeline/evaluate.py
         - pipeline/io.py
+        - pipeline/schema.py
+        - pipeline/scoring.py
+        - pipeline/yolo/__init__.py
+        - pipeline/yolo/attention.py
+        - pipeline/yolo/complexity.py
+        - pipeline/yolo/data.py
+        - pipeline/yolo/infer.py
+        - pipeline/yolo/mga.py
+        - pipeline/yolo/model.py
+        - pipeline/yolo/offline.py
+        - pipeline/yolo/record.py
+        - pipeline/yolo/trainer.py
+        - pipeline/yolo/validate.py
+        - pipeline/yolo/yolov8n-mga.yaml
         - ${train.out_dir}/${key}/weights/best.pt
         - ${train.out_dir}/${key}/data.yaml
         - ${data.packed_dir}    # every mask kind's packed set (as train)
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
         - ${evaluate.motion_state_dir}
       params:
-        - profile
-        - data.source
+        - data.interim_dir
+        - data.packed_dir
         - data.raw_dir
-        - train.epochs
-        - train.imgsz
+        - data.source
+        - evaluate.conf
+        - evaluate.crosscheck_tol
+        - evaluate.ignore_overlap
+        - evaluate.iou
+        - evaluate.max_det
+        - evaluate.metrics_dir
+        - evaluate.motion_state_dir
+        - evaluate.qualitative_conf
+        - evaluate.qualitative_frames
+        - evaluate.split_recall_conf
+        - masks.intervals.long
+        - profile
         - train.batch
         - train.device
-        - masks.intervals
-        - evaluate
+        - train.epochs
+        - train.imgsz
+        - train.out_dir
         - ablation.runs.${key}
         - ablation.variants.${item.variant}
       metrics:
@@ -215,14 +289,14 @@ stages:
   summarize:  # every variant over its seeds, paired differences to rgb with 95 % intervals
     cmd: python -m pipeline.summarize
     deps:
-      - pipeline/summarize.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/io.py
+      - pipeline/schema.py
+      - pipeline/summarize.py
       - ${evaluate.metrics_dir}/info   # written with each run's metrics (DVC links summarize after every evaluate)
     params:
-      - ablation.runs
+      - ablation
       - evaluate.metrics_dir
     metrics:
       - ${evaluate.metrics_dir}/summary.json:
@@ -234,23 +308,52 @@ stages:
       mode: ${evaluate.online_modes}
     cmd: python -m pipeline.evaluate --variant ${item.variant} --online ${item.mode}
     deps:
-      - pipeline/evaluate.py
-      - pipeline/scoring.py
-      - pipeline/yolo
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/env.py
+      - pipeline/evaluate.py
       - pipeline/io.py
+      - pipeline/schema.py
+      - pipeline/scoring.py
+      - pipeline/yolo/__init__.py
+      - pipeline/yolo/attention.py
+      - pipeline/yolo/complexity.py
+      - pipeline/yolo/data.py
+      - pipeline/yolo/infer.py
+      - pipeline/yolo/mga.py
+      - pipeline/yolo/model.py
+      - pipeline/yolo/offline.py
+      - pipeline/yolo/record.py
+      - pipeline/yolo/trainer.py
+      - pipeline/yolo/validate.py
+      - pipeline/yolo/yolov8n-mga.yaml
       - ${train.out_dir}/${item.variant}/weights/best.pt
       - ${train.out_dir}/${item.variant}/data.yaml
       - ${data.packed_dir}_online/${item.mode}   # every kind's online val set of that mode
     params:
-      - train.imgsz
+      - data.interim_dir
+      - data.packed_dir
+      - data.raw_dir
+      - data.source
+      - evaluate.conf
+      - evaluate.crosscheck_tol
+      - evaluate.ignore_overlap
+      - evaluate.iou
+      - evaluate.max_det
+      - evaluate.metrics_dir
+      - evaluate.motion_state_dir
+      - evaluate.qualitative_conf
+      - evaluate.qualitative_frames
+      - evaluate.split_recall_conf
+      - masks.intervals.long
+      - profile
       - train.batch
       - train.device
-      - evaluate
-      - ablation.variants
+      - train.epochs
+      - train.imgsz
+      - train.out_dir
+      - ablation.runs.${item.variant}
+      - ablation.variants.${item.variant}
     metrics:
       - ${evaluate.metrics_dir}/online/${item.variant}/${item.mode}.json:
           cache: false
@@ -260,49 +363,108 @@ stages:
     do:
       cmd: python -m pipeline.export --variant ${item}
       deps:
-        - pipeline/export.py
-        - pipeline/scoring.py
-        - pipeline/yolo
-        - pipeline/contracts.py
         - pipeline/config.py
-        - pipeline/schema.py
+        - pipeline/contracts.py
         - pipeline/env.py
+        - pipeline/export.py
         - pipeline/io.py
+        - pipeline/schema.py
+        - pipeline/scoring.py
+        - pipeline/yolo/__init__.py
+        - pipeline/yolo/data.py
+        - pipeline/yolo/exporter.py
+        - pipeline/yolo/infer.py
+        - pipeline/yolo/mga.py
+        - pipeline/yolo/model.py
+        - pipeline/yolo/offline.py
+        - pipeline/yolo/record.py
+        - pipeline/yolo/yolov8n-mga.yaml
         # the parity inputs are the run's val images (data.yaml -> <data.packed_dir>/<mask>/images/val); they are
         # covered through best.pt: train@<variant> depends on the packed data
         - ${train.out_dir}/${item}/weights/best.pt
         - ${train.out_dir}/${item}/data.yaml
       params:
-        - train.imgsz
-        - export
-        - ablation          # the run's variant (channels, mask; a variant's own export.parity_atol)
         - evaluate.conf
         - evaluate.iou
         - evaluate.max_det
+        - export.dynamic
+        - export.opset
+        - export.out_dir
+        - export.parity_atol
+        - export.parity_frames
+        - export.parity_match_iou
+        - export.predict_conf
+        - export.predict_max_det
+        - export.tensorrt_half
+        - export.variants
+        - train.imgsz
+        - train.out_dir
+        - ablation.runs.${item}
+        - ablation.variants.${item}
       outs:
         - ${export.out_dir}/${item}
 
   latency:  # per-frame median/p95 of the online and offline front ends, detector per backend, end to end; rgb vs dual_mga in one run
     cmd: python -m pipeline.latency
     deps:
-      - pipeline/latency.py
-      - pipeline/frontend_config.py
-      - pipeline/motion
-      - pipeline/yolo
-      - pipeline/timing.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/env.py
+      - pipeline/frontend_config.py
       - pipeline/io.py
+      - pipeline/latency.py
+      - pipeline/motion/__init__.py
+      - pipeline/motion/cascade.py
+      - pipeline/motion/dual.py
+      - pipeline/motion/frontend.py
+      - pipeline/motion/gmc.py
+      - pipeline/motion/kinds.py
+      - pipeline/motion/offline.py
+      - pipeline/schema.py
+      - pipeline/timing.py
+      - pipeline/yolo/__init__.py
+      - pipeline/yolo/data.py
+      - pipeline/yolo/exporter.py
+      - pipeline/yolo/infer.py
+      - pipeline/yolo/mga.py
+      - pipeline/yolo/model.py
+      - pipeline/yolo/offline.py
+      - pipeline/yolo/record.py
+      - pipeline/yolo/yolov8n-mga.yaml
       - ${export.out_dir}
       - ${data.interim_dir}
       - ${data.raw_dir}
     params:
-      - seed
-      - masks
+      - ablation
+      - data.interim_dir
       - evaluate.iou
-      - export
+      - export.latency_dir
+      - export.latency_frames
+      - export.latency_warmup
+      - export.mga_overhead_goal
+      - export.out_dir
+      - export.predict_conf
+      - export.predict_max_det
+      - export.variants
+      - masks.blur_ksize
+      - masks.close_ksize
+      - masks.features
+      - masks.intervals
+      - masks.kernel_shape
+      - masks.kind_params
+      - masks.kinds
+      - masks.max_features
+      - masks.max_side
+      - masks.min_inliers
+      - masks.online
+      - masks.open_ksize
+      - masks.ransac_reproj_px
+      - masks.ratio
+      - masks.tau_l
+      - masks.tau_s
+      - masks.warmup
+      - profile
+      - seed
     outs:
       - ${export.latency_dir}/info:
           cache: false  # strings and settings of each record (small, committed; report.py joins them)
@@ -316,29 +478,67 @@ stages:
       tracker: ${track.trackers}
     cmd: python -m pipeline.track --variant ${item.variant} --tracker ${item.tracker}
     deps:
-      - pipeline/track.py
-      - pipeline/runtime.py
-      - pipeline/mot.py
-      - pipeline/scoring.py
-      - pipeline/frontend_config.py
-      - pipeline/motion
-      - pipeline/yolo
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/env.py
+      - pipeline/frontend_config.py
       - pipeline/io.py
+      - pipeline/mot.py
+      - pipeline/motion/__init__.py
+      - pipeline/motion/cascade.py
+      - pipeline/motion/dual.py
+      - pipeline/motion/frontend.py
+      - pipeline/motion/gmc.py
+      - pipeline/motion/kinds.py
+      - pipeline/motion/offline.py
+      - pipeline/runtime.py
+      - pipeline/schema.py
+      - pipeline/scoring.py
+      - pipeline/track.py
+      - pipeline/yolo/__init__.py
+      - pipeline/yolo/data.py
+      - pipeline/yolo/infer.py
+      - pipeline/yolo/mga.py
+      - pipeline/yolo/model.py
+      - pipeline/yolo/offline.py
+      - pipeline/yolo/record.py
+      - pipeline/yolo/track.py
+      - pipeline/yolo/yolov8n-mga.yaml
       - ${train.out_dir}/${item.variant}/weights/best.pt
       - ${data.interim_dir}   # val manifest, tracks.csv (ground-truth ids), ignored.json, others.json
       - ${data.raw_dir}       # the val frames
     params:
-      - seed
-      - profile
-      - data.source
+      - data.interim_dir
       - data.raw_dir
-      - masks
-      - track
-      - ablation.variants
+      - data.source
+      - evaluate.metrics_dir
+      - masks.blur_ksize
+      - masks.close_ksize
+      - masks.features
+      - masks.intervals
+      - masks.kernel_shape
+      - masks.kind_params
+      - masks.kinds
+      - masks.max_features
+      - masks.max_side
+      - masks.min_inliers
+      - masks.online
+      - masks.open_ksize
+      - masks.ransac_reproj_px
+      - masks.ratio
+      - masks.tau_l
+      - masks.tau_s
+      - masks.warmup
+      - profile
+      - seed
+      - track.classes
+      - track.conf
+      - track.device
+      - track.iou
+      - track.max_det
+      - track.max_frames
+      - train.out_dir
+      - ablation.variants.${item.variant}
     metrics:
       - ${evaluate.metrics_dir}/track_${item.variant}_${item.tracker}.json:
           cache: false
@@ -349,32 +549,37 @@ stages:
   report:  # reports/tables.md: the paper's tables beside the paper's numbers
     cmd: python -m pipeline.report
     deps:
-      - pipeline/report.py
-      - pipeline/results.py
-      - pipeline/paper.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/env.py
       - pipeline/io.py
+      - pipeline/paper.py
+      - pipeline/report.py
+      - pipeline/results.py
+      - pipeline/schema.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
       - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
     params:
-      - profile
-      - data.source
+      - ablation
       - data.raw_dir
+      - data.source
+      - evaluate.metrics_dir
+      - evaluate.motion_state_dir
+      - evaluate.online_modes
+      - export.latency_dir
+      - masks.online.features
+      - masks.online.long_mode
+      - profile
+      - track
+      - train.batch
+      - train.device
       - train.epochs
       - train.imgsz
-      - train.device
-      - train.batch
+      - train.lr0
       - train.nbs
-      - ablation.variants
-      - ablation.runs
-      - evaluate
-      - export.latency_dir
-      - track
-      - masks.online.features   # the asymmetric table's row labels (detector, serving long mode)
-      - masks.online.long_mode
+      - train.optimizer
+      - train.out_dir
+      - train.warmup_epochs
     outs:
       - reports/tables.md:
           cache: false
@@ -382,34 +587,38 @@ stages:
   figures:  # Figs. 3, 4, 5 and the training curves (no inference: evaluate wrote the detections)
     cmd: python -m pipeline.figures
     deps:
-      - pipeline/figures.py
-      - pipeline/results.py
-      - pipeline/scoring.py
-      - pipeline/contracts.py
       - pipeline/config.py
-      - pipeline/schema.py
+      - pipeline/contracts.py
       - pipeline/env.py
+      - pipeline/figures.py
       - pipeline/io.py
+      - pipeline/results.py
+      - pipeline/schema.py
+      - pipeline/scoring.py
       - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames
       - ${train.out_dir}        # results.csv (training curves), data.yaml of dual_mga (its val images)
       - ${data.interim_dir}     # val manifest (mask figure frame)
       - ${masks.out_dir}        # val masks of every kind (Fig. 3)
       - ${data.packed_dir}/dual # val images (Fig. 4)
     params:
-      - profile
-      - data.source
-      - data.raw_dir
+      - ablation
       - data.interim_dir
+      - data.raw_dir
+      - data.source
+      - evaluate.metrics_dir
+      - evaluate.online_modes
+      - evaluate.qualitative_conf
+      - evaluate.qualitative_match_iou
+      - masks.intervals
+      - masks.kinds
+      - masks.out_dir
+      - profile
+      - train.batch
+      - train.device
       - train.epochs
       - train.imgsz
-      - train.device
+      - train.nbs
       - train.out_dir
-      - masks.out_dir
-      - masks.intervals
-      - masks.kinds             # Fig. 3's panels
-      - ablation.variants
-      - ablation.runs
-      - evaluate
     outs:
       - reports/figures:
           cache: false
