@@ -155,15 +155,16 @@ def _reads_of(fn: ast.AST) -> set[str]:
             if isinstance(n, ast.Assign) and len(n.targets) == 1 and isinstance(n.targets[0], ast.Name):
                 c = _chain(n.value)
                 if c and c[0] in alias and n.targets[0].id not in alias:
-                    key = _key_prefix(([alias[c[0]]] if alias[c[0]] else []) + c[1])
-                    if key and key != alias[c[0]] or (key and not c[1]):
+                    key = _key_prefix((alias[c[0]].split(".") if alias[c[0]] else []) + c[1])
+                    if key or not c[1]:  # `x = cfg` makes x a second name of the whole params
                         alias[n.targets[0].id] = key
                         changed = True
     inner = {id(n.value) for n in nodes if isinstance(n, (ast.Attribute, ast.Subscript))}
     inner |= {id(n.value) for n in nodes if isinstance(n, ast.Assign) and len(n.targets) == 1
               and isinstance(n.targets[0], ast.Name) and n.targets[0].id in alias}  # read where the alias is used
     inner |= {i for n in nodes if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
-              and n.func.attr in ("get", "select") for i in (id(n.func), id(n.func.value))}
+              and n.func.attr in ("get", "select") and _chain(n) is not None  # `.get(name)`: the whole subtree
+              for i in (id(n.func), id(n.func.value))}
     inner |= {id(n.args[0]) for n in nodes if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
               and n.func.attr == "select" and n.args}
     stores = {id(n) for n in nodes if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
