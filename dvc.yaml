@@ -271,16 +271,15 @@ stages:
         - train.out_dir
         - ablation.runs.${key}
         - ablation.variants.${item.variant}
-      metrics:
-        - ${evaluate.metrics_dir}/${key}.json:
-            cache: false
       plots:
         - ${evaluate.metrics_dir}/pr/${key}.json:
             cache: false
             x: recall
             y: precision
             title: PR curve at IoU 0.5 (class mean)
-      outs:
+      outs:  # the run's numbers (not a DVC metric: summarize's headline.json is), what they are about, detections
+        - ${evaluate.metrics_dir}/${key}.json:
+            cache: false
         - ${evaluate.metrics_dir}/info/${key}.json:
             cache: false
         - ${evaluate.metrics_dir}/detections/${key}.json:
@@ -298,8 +297,11 @@ stages:
     params:
       - ablation
       - evaluate.metrics_dir
-    metrics:
+    outs:
       - ${evaluate.metrics_dir}/summary.json:
+          cache: false
+    metrics:  # the one DVC metric: each variant's mean mAP50 (`dvc exp show`, `dvc metrics show`)
+      - ${evaluate.metrics_dir}/headline.json:
           cache: false
 
   evaluate_online:  # a variant scored on the online front end's val masks of one long mode
@@ -354,7 +356,7 @@ stages:
       - train.out_dir
       - ablation.runs.${item.variant}
       - ablation.variants.${item.variant}
-    metrics:
+    outs:
       - ${evaluate.metrics_dir}/online/${item.variant}/${item.mode}.json:
           cache: false
 
@@ -468,9 +470,8 @@ stages:
     outs:
       - ${export.latency_dir}/info:
           cache: false  # strings and settings of each record (small, committed; report.py joins them)
-    metrics:
       - ${export.latency_dir}/metrics:
-          cache: false  # numbers only, one file per variant and backend (`dvc metrics show`)
+          cache: false  # numbers only, one file per variant and backend
 
   track:  # ultralytics' ByteTrack / BoT-SORT (own GMC | our homography) on a variant's detections over the val sequences; HOTA/MOTA/IDF1 (TrackEval)
     matrix:
@@ -539,10 +540,9 @@ stages:
       - track.max_frames
       - train.out_dir
       - ablation.variants.${item.variant}
-    metrics:
+    outs:
       - ${evaluate.metrics_dir}/track_${item.variant}_${item.tracker}.json:
           cache: false
-    outs:
       - ${evaluate.metrics_dir}/info/track_${item.variant}_${item.tracker}.json:
           cache: false
 

@@ -503,22 +503,28 @@ def spread_pick(items: Sequence[Any], n: int) -> list[Any]:
 
 # --------------------------------------------------------------------------------------------------- reports
 def metrics_path(metrics_dir: str | Path, run: str) -> Path:
-    """Numbers only (a DVC metric): ``<metrics_dir>/<run>.json``."""
+    """Numbers only: ``<metrics_dir>/<run>.json`` (the run's detail; not a DVC metric: :func:`headline_path` is)."""
     return Path(metrics_dir) / f"{run}.json"
 
 
 def online_metrics_path(metrics_dir: str | Path, run: str, mode: str) -> Path:
-    """Numbers of a run scored on the online front end's val masks of long-interval ``mode``: a DVC metric."""
+    """Numbers of a run scored on the online front end's val masks of long-interval ``mode`` (not a DVC metric)."""
     return Path(metrics_dir) / "online" / run / f"{mode}.json"
 
 
 def summary_path(metrics_dir: str | Path) -> Path:
-    """Every variant over its seeds, and its paired difference to the baseline (stage summarize): a DVC metric."""
+    """Every variant over its seeds, and its paired difference to the baseline (stage summarize; not a DVC metric)."""
     return Path(metrics_dir) / "summary.json"
 
 
+def headline_path(metrics_dir: str | Path) -> Path:
+    """``{"map50": {"<variant>": mean over its seeds}}`` (stage summarize): the one DVC metric, what
+    ``dvc exp show`` and ``dvc metrics show/diff`` compare; every other number is in the files beside it."""
+    return Path(metrics_dir) / "headline.json"
+
+
 def track_metrics_path(metrics_dir: str | Path, run: str, tracker: str) -> Path:
-    """Numbers only (a DVC metric): HOTA, MOTA, IDF1, ... of ``tracker`` on ``run``'s detections (the track stage)."""
+    """Numbers only (not a DVC metric): HOTA, MOTA, IDF1, ... of ``tracker`` on ``run``'s detections (the track stage)."""
     return Path(metrics_dir) / f"track_{run}_{tracker}.json"
 
 
@@ -543,7 +549,7 @@ def detections_path(metrics_dir: str | Path, run: str) -> Path:
 
 
 def latency_metrics_path(latency_dir: str | Path, variant: str, backend: str) -> Path:
-    """Numbers only (a DVC metric): ``<latency_dir>/metrics/<variant>-<backend>.json`` (the latency stage)."""
+    """Numbers only (not a DVC metric): ``<latency_dir>/metrics/<variant>-<backend>.json`` (the latency stage)."""
     return Path(latency_dir) / "metrics" / f"{variant}-{backend}.json"
 
 
@@ -558,7 +564,7 @@ LATENCY_INFO_KEYS = ("schema", "variant", "backend", "device", "imgsz", "weights
 
 
 def split_latency(record: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(numbers, info) of a latency record: ``dvc metrics show`` lists only numbers; ``meets_goal`` (a verdict) and
+    """(numbers, info) of a latency record: the numbers file holds only numbers; ``meets_goal`` (a verdict) and
     the baseline's name go to the info file. :func:`join_latency` is the inverse."""
     numbers = {k: v for k, v in record.items() if k not in LATENCY_INFO_KEYS}
     info = {k: record[k] for k in LATENCY_INFO_KEYS if k in record}

@@ -19,7 +19,7 @@ runtime's idle threads compete with them). ``end_to_end_ms`` of a frame is the s
 
 Output, per variant and backend (``torch`` | ``onnxruntime`` | ``tensorrt``), one record split in two files
 (:func:`pipeline.contracts.split_latency`): the numbers in ``<export.latency_dir>/metrics/<variant>-<backend>.json``
-(a DVC metric: ``dvc metrics show`` lists only numbers), the strings and settings (schema, variant, backend, device,
+(numbers only; not a DVC metric), the strings and settings (schema, variant, backend, device,
 imgsz, weights, profile, frame_size, sequences, hardware, versions, the overhead's baseline and verdict) in
 ``<export.latency_dir>/info/<variant>-<backend>.json``. Joined, the record is; every ``*_ms`` value is
 ``{"median", "p95", "mean"}`` in milliseconds over the timed frames::

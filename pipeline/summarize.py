@@ -3,7 +3,7 @@
     python -m pipeline.summarize [key=value ...]
 
 Reads the metrics file of every configured run (``ablation.runs``; never a glob) and writes
-``<evaluate.metrics_dir>/summary.json`` (a DVC metric)::
+``<evaluate.metrics_dir>/summary.json`` (read by the report; not a DVC metric)::
 
     {"<variant>": {"seeds": [0, 1, 2],
                    "map50": {"mean", "std", "values"}, "map50_95": {...}, "map50_moving": {...}, "map50_static": {...},
@@ -15,6 +15,10 @@ the same data and the same seeded augmentations); ``ci95`` is Student's t interv
 (n - 1 degrees of freedom; with 3 seeds t = 4.30, so an interval is wide unless the seeds agree). ``shown`` is 1 when
 the interval excludes 0 and 0 otherwise (also 0 with a single seed: no interval). ``std`` is the sample standard
 deviation over seeds (null with one seed).
+
+It also writes ``<evaluate.metrics_dir>/headline.json``, ``{"map50": {"<variant>": mean}}``: the project's one DVC
+metric, one column per variant, so that ``dvc exp show`` and ``dvc metrics show`` stay readable in a terminal (every
+other number is in summary.json, the per-run files and ``reports/tables.md``).
 """
 from __future__ import annotations
 
@@ -57,6 +61,11 @@ def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str,
     return out
 
 
+def headline(summary: dict[str, Any]) -> dict[str, Any]:
+    """The DVC metric: each variant's mean val mAP50 over its seeds (``summary.json``'s ``map50.mean``)."""
+    return {"map50": {name: doc["map50"]["mean"] for name, doc in summary.items()}}
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Write ``summary.json`` (see the module docstring); returns it."""
     mdir = cfg.evaluate.metrics_dir
@@ -83,6 +92,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     doc[f"delta_{k}_vs_{BASELINE}"] = paired_difference([by_seed[s][k] - base[s][k] for s in common])
         summary[name] = doc
     atomic_write_json(contracts.summary_path(mdir), summary)
+    atomic_write_json(contracts.headline_path(mdir), headline(summary))
     for name, doc in summary.items():
         d = doc.get(f"delta_map50_vs_{BASELINE}")
         log.info("%s (seeds %s): mAP50 %.4f +- %s%s", name, doc["seeds"], doc["map50"]["mean"], doc["map50"]["std"],

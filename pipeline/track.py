@@ -15,7 +15,7 @@ CLEAR MOT and Identity, the VisDrone-MOT toolkit's rules: ignored regions = cate
 (``others.json``) boxes, a box at least half inside them is not evaluated; classes ``track.classes``).
 
 Writes (paths: :mod:`pipeline.contracts`):
-- ``<evaluate.metrics_dir>/track_<variant>_<tracker>.json`` (numbers only, a DVC metric): ``hota``, ``deta``,
+- ``<evaluate.metrics_dir>/track_<variant>_<tracker>.json`` (numbers only; not a DVC metric): ``hota``, ``deta``,
   ``assa``, ``loca``, ``mota``, ``motp``, ``idf1``, ``idp``, ``idr``, ``id_switches``, ``frag``, ``mostly_tracked``,
   ``mostly_lost``, ``false_positives``, ``false_negatives``, ``true_positives``, ``gt_dets``, ``tracker_dets``,
   ``gt_ids``, ``pairs``, ``frames``, ``sequences``, ``tracker_ms`` (mean ms of the tracker's update per frame),

@@ -44,6 +44,10 @@ def test_stage_pairs_by_seed(smoke_cfg):
     assert "delta_map50_vs_rgb" not in s["rgb"]
     assert s["short_mga"]["delta_map50_vs_rgb"]["n"] == 1  # seed 0 only: no interval
     assert s["dual_mga"]["delta_map50_moving_vs_rgb"]["mean"] == pytest.approx(0.15)
+    # the one DVC metric: one number per variant, its mean mAP50 over seeds
+    head = json.loads(contracts.headline_path(cfg.evaluate.metrics_dir).read_text())
+    assert head == {"map50": {v: s[v]["map50"]["mean"] for v in cfg.ablation.variants}}
+    assert head["map50"]["rgb"] == pytest.approx(0.25) and head["map50"]["dual_mga"] == pytest.approx(0.4)
 
 
 def test_missing_run_is_a_clear_error(smoke_cfg):
