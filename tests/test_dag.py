@@ -79,21 +79,95 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert len(figures) >= 4
     for fig in figures:
         assert cv2.imread(str(fig)) is not None, fig
-    # `dvc metrics show` lists only numbers (strings live in the info files), and every metric file of the DAG.
+    # The one DVC metric (headline.json: each variant's mean mAP50) is what `dvc metrics show` and `dvc exp show`
+    # list; every other number is a plain JSON output (issue 21: 843 metric columns were unreadable).
     shown = json.loads(subprocess.run(["dvc", "metrics", "show", "--json"], cwd=repo, capture_output=True,
                                       text=True, timeout=120, check=True).stdout)
     files = next(iter(shown.values()))["data"]
-    assert any(f.startswith("reports/latency/metrics") for f in files) and "reports/metrics/summary.json" in files
-
-    def leaves(d):
-        if isinstance(d, (dict, list)):
-            return [x for v in (d.values() if isinstance(d, dict) else d) for x in leaves(v)]
-        return [d]
-
-    for f, doc in files.items():  # null (std of one seed) and lists (seeds, ci95) are numbers or nothing to DVC
-        bad = [v for v in leaves(doc.get("data", {}))
-               if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool))]
-        assert not bad and "error" not in doc, (f, bad[:5], doc.get("error"))
+    assert list(files) == ["reports/metrics/headline.json"], list(files)
+    doc = files["reports/metrics/headline.json"]
+    assert "error" not in doc and doc["data"] == {"map50": {v: summary[v]["map50"]["mean"] for v in summary}}
+    assert all(isinstance(x, float) for x in doc["data"]["map50"].values())
+    table = _sh(["dvc", "metrics", "show"], repo, timeout=120)
+    assert max(len(line) for line in table.splitlines()) <= 200, table
+    exp = json.loads(subprocess.run(["dvc", "exp", "show", "--json"], cwd=repo, capture_output=True, text=True,
+                                    timeout=120, check=True).stdout)
+    ws = exp[0]["data"]
+    n_metric_columns = sum(len(leaves_of(f["data"])) for f in ws["metrics"].values())
+    assert n_metric_columns == len(summary) <= 60, n_metric_columns
+    # `dvc exp show` in a 200-column terminal (its pager; the table as less shows it): the first screen shows
+    # every metric header and value in full, before the params and deps that scroll in from the right.
+    first = _exp_show_screen(repo, 200).splitlines()
+    header = next(line for line in first if "Experiment" in line)
+    row = next(line for line in first if line.lstrip().startswith("workspace"))
+    end = max(header.find(f"map50.{v}") + len(f"map50.{v}") for v in summary)
+    assert all(f"map50.{v}" in header for v in summary) and "…" not in header[:end] + row[:end], "\n".join(first)
+    # Offline plots: the HTML template (.dvc/config plots.html_template) inlines vega; no script is fetched.
+    _sh(["dvc", "plots", "show"], repo, timeout=300)
+    html = (repo / "dvc_plots" / "index.html").read_text()
+    assert "<script src=" not in html and "vegaEmbed(" in html and "vega-lite 5.2.0" in html
     # Everything is cached: a second repro has nothing to do.
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "changed" not in status, status
+    # Issue 22: deps are per file, so an edit of pipeline/yolo/track.py reruns the track stages only.
+    track_py = repo / "pipeline/yolo/track.py"
+    original = track_py.read_text()
+    track_py.write_text(original + "# touched by tests/test_dag.py\n")
+    status = _sh(["dvc", "status"], repo, timeout=120)
+    assert "track@" in status and "train@" not in status and "evaluate@" not in status, status
+    track_py.write_text(original)
+    # Issue 22: a rerun of the masks stage with unchanged inputs writes the same data (timings are not in it), so
+    # dvc.lock keeps its hashes and no stage downstream is out of date.
+    lock = (repo / "dvc.lock").read_text()
+    _sh(["dvc", "repro", "-f", "-s", "masks"], repo, timeout=600)
+    assert _outs(repo, "masks") == _outs_of(lock, "masks")
+    status = _sh(["dvc", "status"], repo, timeout=120)
+    assert "changed" not in status, status
+
+
+def leaves_of(d) -> list:
+    """The leaf values of a nested dict (what `dvc exp show` makes columns of)."""
+    if isinstance(d, dict):
+        return [x for v in d.values() for x in leaves_of(v)]
+    return [d]
+
+
+def _outs_of(lock_text: str, stage: str) -> list:
+    import yaml
+
+    return yaml.safe_load(lock_text)["stages"][stage]["outs"]
+
+
+def _outs(repo, stage: str) -> list:
+    return _outs_of((repo / "dvc.lock").read_text(), stage)
+
+
+def _exp_show_screen(repo, columns: int) -> str:
+    """The first ``columns`` characters of every line `dvc exp show` prints on a terminal that wide (DVC renders for
+    its pager, which chops lines; `cat` as the pager keeps them)."""
+    import fcntl
+    import os
+    import pty
+    import re
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 50, columns, 0, 0))
+    env = {**os.environ, "DVC_PAGER": "cat", "COLUMNS": str(columns), "TERM": "xterm"}
+    env.pop("LESS", None)
+    proc = subprocess.Popen(["dvc", "exp", "show"], cwd=repo, stdin=slave, stdout=slave, stderr=slave, env=env)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # the child closed its end
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=120)
+    os.close(master)
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", b"".join(chunks).decode("utf-8", "replace"))
+    return "\n".join(line[:columns] for line in text.replace("\r", "").splitlines())
