@@ -6,9 +6,11 @@ produced and parses, and a second `dvc repro` finds nothing to do.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -38,7 +40,13 @@ def test_dvc_exp_run_composes_like_pipeline_compose(tmp_path):
 def test_smoke_dag_end_to_end(tmp_path):
     repo = _copy_repo(tmp_path / "repo")
     _sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke"], repo)
-    _sh(["dvc", "repro"], repo, timeout=1200)
+    # every stage process records the params keys it reads (tests/params_trace/sitecustomize.py)
+    trace = tmp_path / "params_trace"
+    trace.mkdir()
+    env = {**os.environ, "PIPELINE_PARAMS_TRACE": str(trace),
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO / "tests" / "params_trace"), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.run(["dvc", "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, f"dvc repro failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-6000:]}"
 
     import yaml  # PyYAML comes with DVC and ultralytics
 
@@ -79,6 +87,18 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert len(figures) >= 4
     for fig in figures:
         assert cv2.imread(str(fig)) is not None, fig
+    # The static analysis that derives each stage's params (tests/test_architecture.py) covers every key a stage
+    # process really read, so dvc.yaml misses none.
+    from test_architecture import _key_prefix, module_file, params_read
+
+    traces = [json.loads(f.read_text()) for f in sorted(trace.glob("*.json"))]
+    assert len(traces) >= len(runs), [t["argv"] for t in traces]
+    for t in traces:
+        rel = Path(t["argv"][0]).resolve().relative_to((repo / "pipeline").resolve()).with_suffix("")
+        static = params_read(module_file("pipeline." + ".".join(rel.parts)))
+        missed = [k for k in t["keys"] if _key_prefix(k.split(".")) == k
+                  and not any(k == s or k.startswith(s + ".") or s.startswith(k + ".") for s in static)]
+        assert not missed, (t["argv"], missed)
     # The one DVC metric (headline.json: each variant's mean mAP50) is what `dvc metrics show` and `dvc exp show`
     # list; every other number is a plain JSON output (issue 21: 843 metric columns were unreadable).
     shown = json.loads(subprocess.run(["dvc", "metrics", "show", "--json"], cwd=repo, capture_output=True,
