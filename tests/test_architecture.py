@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import yaml
@@ -55,10 +56,17 @@ def module_file(name: str) -> Path | None:
     return None
 
 
+@functools.lru_cache(maxsize=None)
+def _parse(path: Path) -> ast.Module:
+    """The syntax tree of a source file (parsed once per test session)."""
+    return ast.parse(path.read_text())
+
+
+@functools.lru_cache(maxsize=None)
 def imports_of(path: Path) -> set[str]:
     """Every module name imported anywhere in ``path`` (top level and inside functions)."""
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(_parse(path)):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -190,7 +198,7 @@ def _functions(files: set[Path]) -> tuple[dict[str, list[ast.AST]], dict[str, li
     modules: set[str] = set()
     renamed: dict[str, set[str]] = {}
     for f in files:
-        tree = ast.parse(f.read_text())
+        tree = _parse(f)
         for node in tree.body:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 funcs.setdefault(node.name, []).append(node)
@@ -238,7 +246,7 @@ def params_read(module: Path) -> set[str]:
     funcs, methods, modules = _functions(files)
     tops = []
     for f in files:
-        tree = ast.parse(f.read_text())
+        tree = _parse(f)
         tops.append(ast.Module(body=[s for s in tree.body if not isinstance(
             s, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))], type_ignores=[]))
         # class bodies run at import; their methods are reached by name like functions
