@@ -36,7 +36,7 @@ def test_dvc_exp_run_composes_like_pipeline_compose(tmp_path):
     assert (repo / "params.yaml").read_text() == compose_params(["experiment=smoke"])
 
 
-@pytest.mark.timeout(1800)  # a whole DAG in a copy: minutes on 2 cores, more on a busy machine
+@pytest.mark.timeout(2100)  # a whole DAG in a copy: minutes on 2 cores, 20+ on a machine shared by 7 jobs
 def test_smoke_dag_end_to_end(tmp_path):
     repo = _copy_repo(tmp_path / "repo")
     _sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke"], repo)
@@ -45,7 +45,7 @@ def test_smoke_dag_end_to_end(tmp_path):
     trace.mkdir()
     env = {**os.environ, "PIPELINE_PARAMS_TRACE": str(trace),
            "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO / "tests" / "params_trace"), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.run(["dvc", "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run(["dvc", "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, f"dvc repro failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-6000:]}"
 
     import yaml  # PyYAML comes with DVC and ultralytics
