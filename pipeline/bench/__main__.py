@@ -33,6 +33,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     th.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     th.add_argument("--run", default="rgb", help="run of ablation.runs to train (default: %(default)s)")
     th.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
+    gp = sub.add_parser("gpu", help="the GPU check for a short GPU loan: training, latency, export, stream (issue 20)")
+    gp.add_argument("--out", default="reports/bench", help="output folder for gpu.json and gpu.md (default: %(default)s)")
+    gp.add_argument("--dry-run", action="store_true", help="the same code on the CPU at tiny sizes (the test's run)")
+    gp.add_argument("--device", default=None, help="torch device (default: cuda:0; cpu with --dry-run)")
+    gp.add_argument("--budget-s", type=float, default=None,
+                    help="no section starts after this many seconds (default: 360; 600 with --dry-run)")
+    wh = sub.add_parser("wheels", help="fetch the wheels the GPU machine lacks for `gpu` into a git-ignored folder")
+    wh.add_argument("--dest", default=".whl", help="wheel folder (default: %(default)s)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -59,6 +67,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.stream import bench
 
         bench(cfg, Path(args.out), args.frames)
+    elif args.what == "gpu":
+        from pipeline.bench.gpu import bench_gpu
+
+        bench_gpu(cfg, Path(args.out), args.dry_run, args.device, args.budget_s)
+    elif args.what == "wheels":
+        from pipeline.bench.wheels import main_wheels
+
+        return main_wheels(Path(args.dest))
     return 0
 
 

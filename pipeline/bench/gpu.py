@@ -1,0 +1,719 @@
+"""``python -m pipeline.bench gpu --out DIR [--dry-run] [--device cuda:0] [--budget-s S]``: the GPU check, one run.
+
+Made for a short loan of a GPU machine (DEVELOPERS.md, *The machine*; the commands are in the README, "Checking a GPU
+machine"): no DVC, no Hydra, no data but what it generates; it calls the stages' own functions and writes only
+``DIR/gpu.json`` and ``DIR/gpu.md`` (rewritten atomically after every section, so a run that is killed still leaves
+what it measured). ``--dry-run`` is the same code on the CPU at tiny sizes (the test ``tests/bench/test_gpu.py``).
+
+Sections, in order (each one guarded: an exception is recorded with its text and the next section runs; a section
+that needs a failed one is skipped, and so is every section that would start after the time budget):
+
+1. ``machine``: GPU, torch / CUDA / cuDNN versions, CPU model and count, the runtimes' versions.
+2. ``data``: one synthetic sequence (:func:`pipeline.scene.synthesize_sequence`, 1344x756, VisDrone-like), its
+   labels through the ingest rules (:func:`pipeline.visdrone.convert_rows`).
+3. ``frontend``: the online front end (:func:`pipeline.frontends.make_frontend` mode ``online``, the serving
+   ``masks.online.long_mode``) on those frames, per frame on the steady frames, OpenCV with its default threads and
+   with 1 thread (the pipelined stream's setting); its dual masks feed the next sections.
+4. ``dataset``: packed 4-channel PNGs (:func:`pipeline.contracts.pack_arrays`) at every size, the dataset yaml.
+5. ``train``: for 320 (demo) and 640 (paper) px and for ``rgb`` and ``dual_mga``, a short run of the project's
+   trainer (:class:`pipeline.yolo.bench.BenchTrainer`, i.e. MotionTrainer with results.csv read without polars) with
+   the paper profile's recipe (conf/train/paper.yaml: SGD, batch 8, nbs 64 = one optimiser step per 8 batches,
+   mosaic, 8 workers), AMP on a GPU, deterministic as pipeline.train sets it; ``warmup_epochs`` 0 and
+   ``close_mosaic`` 0 so the few timed batches are steady-state ones. Timed after every batch (GPU sync); the first
+   batches are warm-up (excluded).
+6. ``export``: the export stage's own function (:func:`pipeline.export.export_variant`: ONNX through ultralytics'
+   exporter, onnxslim, parity against PyTorch with onnxruntime on the CPU, a TensorRT engine where TensorRT exists)
+   on the weights the training left (an untrained checkpoint of the same architecture when that run did not happen);
+   and the same parity check of the GPU PyTorch model against onnxruntime, for the record.
+7. ``latency``: the network at batch 1 on a tensor already on the device, FP32 and FP16 (``model.half()``), rgb and
+   dual_mga alternating in rounds (same machine state), median and p95, the dual_mga / rgb ratio against the paper's
+   x1.104 (79.6 / 72.1 FPS, TensorRT on a Jetson); onnxruntime CPU the same way; and the whole
+   :meth:`~pipeline.yolo.infer.Detector.detect` (letterbox, copies, network, NMS) on a frame.
+8. ``tensorrt``: "not available: <reason>" unless ``import tensorrt`` works (then the engine's latency).
+9. ``stream``: the online runtime (:func:`pipeline.runtime.drive`, what ``pipeline.stream`` runs) with the GPU
+   dual_mga detector, sequential and pipelined (front end of frame t+1 in a thread while the detector runs frame t),
+   the threads split as the stream splits them (:func:`pipeline.runtime.thread_split`).
+
+Budget: the whole run must fit 7 minutes on one H100 (``--budget-s`` 360 by default: no section starts after it,
+training stops at 60 % of it and the latency rounds stop at it; what remains after the budget is one section's
+unbreakable tail). Numbers are from one run on one machine, untrained or briefly trained weights (the architecture's
+cost, not its accuracy).
+"""
+from __future__ import annotations
+
+import datetime as dt
+import importlib.metadata as md
+import logging
+import math
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+VARIANTS = ("rgb", "dual_mga")
+PAPER = {"fps_rgb": 79.6, "fps_dual_mga": 72.1, "ratio": round(79.6 / 72.1, 3), "where": "TensorRT, Jetson (Table I)"}
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+TRAIN_RECIPE_KEYS = ("optimizer", "lr0", "mosaic", "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience")
+SCHEMA = 1
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Sizes and counts of one run (:func:`plan_for`)."""
+
+    device: str
+    dry_run: bool
+    budget_s: float
+    train_share: float  # training stops at this fraction of the budget
+    frame_size: tuple[int, int]  # (w, h) of the generated frames
+    frames: int
+    train_sizes: tuple[int, ...]
+    latency_sizes: tuple[int, ...]  # the first one feeds the stream
+    batch: int
+    nbs: int
+    workers: int
+    train_batches: int  # batches per training run, warm-up included
+    train_warmup: int
+    val_images: int
+    latency_warmup: int
+    latency_rounds: int
+    latency_iters: int  # per round, variant and precision
+    ort_iters: int  # onnxruntime CPU: per round and variant
+    detect_frames: int
+    stream_rounds: int
+
+
+def plan_for(dry_run: bool, device: str | None = None, budget_s: float | None = None) -> Plan:
+    """The full plan for one H100 (7 minutes in all) or the CPU dry run's tiny one."""
+    if dry_run:
+        return Plan(device=device or "cpu", dry_run=True, budget_s=budget_s or 600.0, train_share=0.8,
+                    frame_size=(320, 180), frames=10, train_sizes=(64,), latency_sizes=(64,), batch=2, nbs=4,
+                    workers=0, train_batches=4, train_warmup=1, val_images=2, latency_warmup=1, latency_rounds=2,
+                    latency_iters=3, ort_iters=2, detect_frames=3, stream_rounds=1)
+    return Plan(device=device or "cuda:0", dry_run=False, budget_s=budget_s or 360.0, train_share=0.6,
+                frame_size=(1344, 756), frames=64, train_sizes=(320, 640), latency_sizes=(640, 320), batch=8, nbs=64,
+                workers=8, train_batches=48, train_warmup=8, val_images=4, latency_warmup=30, latency_rounds=6,
+                latency_iters=50, ort_iters=10, detect_frames=40, stream_rounds=2)
+
+
+# ------------------------------------------------------------------------------------------------ helpers
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by its string ('nan', 'inf'): strict JSON, and visible."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return _finite(obj.item())
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _stats(values: list[float]) -> dict[str, Any]:
+    from pipeline.timing import stats
+
+    return {**stats(values), "n": len(values)}
+
+
+def paper_recipe() -> dict[str, Any]:
+    """The paper profile's training recipe (conf/train/base.yaml, then paper.yaml: what Hydra's defaults compose),
+    the keys that do not depend on the run's length or the machine."""
+    import yaml
+
+    doc: dict[str, Any] = {}
+    for name in ("base", "paper"):
+        doc.update({k: v for k, v in (yaml.safe_load((CONF_DIR / "train" / f"{name}.yaml").read_text()) or {}).items()
+                    if k != "defaults"})
+    return {k: doc[k] for k in TRAIN_RECIPE_KEYS if k in doc}
+
+
+def third_party_imports() -> dict[str, str]:
+    """Distribution -> version of every installed distribution that has a module imported by now."""
+    mapping = md.packages_distributions()
+    names = {d for m in list(sys.modules) if "." not in m for d in mapping.get(m, ())}
+    out = {}
+    for n in sorted(names, key=str.lower):
+        try:
+            out[n] = md.version(n)
+        except md.PackageNotFoundError:
+            continue
+    return out
+
+
+class Check:
+    """One run of the check: the plan, the shared state between sections, the record, the writer."""
+
+    def __init__(self, cfg: Any, plan: Plan, out: Path, work: Path) -> None:
+        self.cfg, self.plan, self.out, self.work = cfg, plan, out, work
+        self.t0 = time.perf_counter()
+        self.deadline = self.t0 + plan.budget_s
+        self.state: dict[str, Any] = {}
+        self.doc: dict[str, Any] = {"schema": SCHEMA, "dry_run": plan.dry_run, "device": plan.device,
+                                    "date": dt.datetime.now().isoformat(timespec="seconds"),
+                                    "budget_s": plan.budget_s, "plan": asdict(plan), "paper": PAPER, "sections": {}}
+
+    # -- bookkeeping
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def section(self, name: str, fn: Callable[[], Any], needs: tuple[str, ...] = ()) -> None:
+        """Run ``fn`` as section ``name`` (see the module docstring) and write the files."""
+        secs = self.doc["sections"]
+        failed = [n for n in needs if secs.get(n, {}).get("status") != "ok"]
+        if failed:
+            secs[name] = {"status": "skipped", "reason": f"needs {failed}, which did not succeed"}
+        elif time.perf_counter() > self.deadline:
+            secs[name] = {"status": "skipped", "reason": f"time budget: {self.elapsed():.0f} s of "
+                                                          f"{self.plan.budget_s:.0f} s used before it started"}
+        else:
+            log.info("gpu check: %s (%.0f s so far)", name, self.elapsed())
+            t = time.perf_counter()
+            try:
+                result = fn()
+                status = result.pop("_status", "ok") if isinstance(result, dict) else "ok"
+                secs[name] = {"status": status, "result": result}
+            except Exception as exc:  # noqa: BLE001  one section's failure must not cost the others
+                log.exception("gpu check: section %s failed", name)
+                secs[name] = {"status": "error", "error": f"{type(exc).__name__}: {exc}"[:2000],
+                              "traceback": traceback.format_exc()[-3000:]}
+            secs[name]["seconds"] = round(time.perf_counter() - t, 2)
+        self.write()
+
+    def write(self) -> None:
+        from pipeline.io import atomic_write_json, atomic_write_text
+
+        self.doc["elapsed_s"] = round(self.elapsed(), 1)
+        self.doc["within_budget"] = self.elapsed() <= self.plan.budget_s
+        self.out.mkdir(parents=True, exist_ok=True)
+        doc = _finite(self.doc)
+        atomic_write_json(self.out / "gpu.json", doc)
+        atomic_write_text(self.out / "gpu.md", render_markdown(doc))
+
+    def cfg_for(self, imgsz: int) -> Any:
+        """params with the run directories, export folder and size of this check's ``imgsz`` runs."""
+        from omegaconf import OmegaConf
+
+        c = OmegaConf.create(OmegaConf.to_container(self.cfg, resolve=True))
+        c.train.out_dir = str(self.work / f"models_{imgsz}")
+        c.export.out_dir = str(self.work / f"export_{imgsz}")
+        c.train.imgsz = int(imgsz)
+        OmegaConf.set_struct(c, True)
+        return c
+
+    # -- sections
+    def machine(self) -> dict[str, Any]:
+        import psutil
+
+        from pipeline.env import cpu_model, versions
+        from pipeline.yolo.bench import cuda_facts
+
+        facts = cuda_facts(self.plan.device)
+        if self.plan.device.startswith("cuda") and not facts["cuda_available"]:
+            raise RuntimeError(f"--device {self.plan.device}, but torch sees no CUDA GPU (torch {facts['torch']}, "
+                               f"CUDA build {facts['cuda_runtime']}); use --dry-run for the CPU")
+        return {**facts, "cpu": cpu_model(), "cpu_count": os.cpu_count(),
+                "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+                "memory_gib": round(psutil.virtual_memory().total / 2**30, 1), "platform": platform.platform(),
+                "opencv_threads": cv2.getNumThreads(), "loadavg_start": [round(x, 2) for x in os.getloadavg()],
+                "versions": versions()}
+
+    def data(self) -> dict[str, Any]:
+        from pipeline.bench.motion import SYNTH_DEFAULTS
+        from pipeline.scene import sequence_seed, synthesize_sequence
+        from pipeline.visdrone import AnnotationRow, convert_rows, format_yolo
+
+        w, h = self.plan.frame_size
+        seq = synthesize_sequence({**SYNTH_DEFAULTS, "width": w, "height": h, "frames": self.plan.frames},
+                                  sequence_seed(int(self.cfg.seed), "gpu", 0))
+        rows: dict[int, list[AnnotationRow]] = {}
+        for r in seq.rows:
+            rows.setdefault(int(r[0]), []).append(AnnotationRow(*r))
+        labels = [format_yolo(convert_rows(rows.get(t, []), w, h).boxes) for t in seq.frame_numbers]
+        self.state.update(frames=list(seq.frames), labels=labels)
+        return {"generator": "pipeline.scene.synthesize_sequence", "frames": len(seq.frames), "frame_size": [w, h],
+                "boxes": sum(len(x.splitlines()) for x in labels)}
+
+    def frontend(self) -> dict[str, Any]:
+        from pipeline.frontends import make_frontend
+
+        frames = self.state["frames"]
+        long = int(self.cfg.masks.intervals.long)
+        out: dict[str, Any] = {"long_mode": str(self.cfg.masks.online.long_mode),
+                               "features": str(self.cfg.masks.online.features), "steady_after": long,
+                               "frame_size": list(self.plan.frame_size)}
+        # importing ultralytics sets cv2.setNumThreads(0) (sequential OpenCV) in this process, as in the stream
+        default_threads = cv2.getNumThreads()
+        out["opencv_threads_in_process"] = default_threads
+        masks = []
+        for label, threads in (("opencv_all_cores", os.cpu_count() or 1), ("opencv_1_thread", 1)):
+            cv2.setNumThreads(int(threads))
+            try:
+                fe = make_frontend(self.cfg, "online", stream="gpu-check")
+                ms, parts = [], {}
+                for t, frame in enumerate(frames, start=1):
+                    t0 = time.perf_counter()
+                    r = fe.push(frame, t)
+                    dt_ms = 1e3 * (time.perf_counter() - t0)
+                    if label == "opencv_all_cores":
+                        masks.append(r.masks.dual)
+                    if t > long:
+                        ms.append(dt_ms)
+                        for k, v in (r.timings or {}).items():
+                            if isinstance(v, (int, float)):
+                                parts.setdefault(k, []).append(float(v))
+            finally:
+                cv2.setNumThreads(default_threads)
+            st = _stats(ms)
+            out[label] = {"threads": int(threads), "ms": st,
+                          "fps_one_core_stream": round(1000.0 / st["median"], 1) if st["median"] else None,
+                          "stages_ms_median": {k: round(float(np.median(v)), 3) for k, v in parts.items()}}
+        out["cpu_count"] = os.cpu_count()
+        self.state["masks"] = masks
+        return out
+
+    def dataset(self) -> dict[str, Any]:
+        from pipeline.contracts import pack_arrays, write_dataset_yaml
+
+        frames, masks, labels = self.state["frames"], self.state["masks"], self.state["labels"]
+        n_train = self.plan.train_batches * self.plan.batch
+        sizes = sorted(set(self.plan.train_sizes) | set(self.plan.latency_sizes))
+        packed = {}
+        for s in sizes:
+            root = self.work / f"packed_{s}"
+            for split in ("train", "val"):
+                (root / "images" / split).mkdir(parents=True, exist_ok=True)
+                (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+            uniq = []
+            for i, (frame, mask, lab) in enumerate(zip(frames, masks, labels)):
+                stem = f"gpu_{i + 1:07d}"
+                img = root / "images" / "train" / f"{stem}.png"
+                cv2.imwrite(str(img), pack_arrays(frame, mask, s))
+                (root / "labels" / "train" / f"{stem}.txt").write_text(lab)
+                uniq.append(stem)
+                if i < self.plan.val_images:
+                    for kind, suffix in (("images", ".png"), ("labels", ".txt")):
+                        shutil.copyfile(root / kind / "train" / f"{stem}{suffix}", root / kind / "val" / f"{stem}{suffix}")
+            # the train split repeats the frames to give exactly train_batches batches (links: no extra bytes)
+            for k in range(len(uniq), n_train):
+                src, dst = uniq[k % len(uniq)], f"gpu_{k + 1:07d}"
+                for kind, suffix in (("images", ".png"), ("labels", ".txt")):
+                    a, b = root / kind / "train" / f"{src}{suffix}", root / kind / "train" / f"{dst}{suffix}"
+                    try:
+                        os.link(a, b)
+                    except OSError:
+                        shutil.copyfile(a, b)
+            for k in range(n_train, len(uniq)):  # more frames than the batches need
+                for kind, suffix in (("images", ".png"), ("labels", ".txt")):
+                    (root / kind / "train" / f"gpu_{k + 1:07d}{suffix}").unlink()
+            write_dataset_yaml(root, ["train", "val"])
+            packed[s] = root
+        self.state["packed"] = packed
+        return {"sizes": sizes, "train_images": n_train, "unique_frames": len(frames),
+                "val_images": self.plan.val_images}
+
+    def _run_dir(self, imgsz: int, name: str) -> Path:
+        return self.work / f"models_{imgsz}" / name
+
+    def _prepare_run(self, imgsz: int, name: str) -> tuple[dict[str, Any], Path]:
+        """(variant, data.yaml) of run ``name`` at ``imgsz``, written as pipeline.train writes it."""
+        from omegaconf import OmegaConf
+
+        from pipeline.config import run_spec
+        from pipeline.contracts import pad_fill
+        from pipeline.train import write_data_yaml
+
+        v = OmegaConf.to_container(run_spec(self.cfg, name).variant, resolve=True)
+        assert isinstance(v, dict)
+        v.pop("export", None)
+        run_dir = self._run_dir(imgsz, name)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        data_yaml = write_data_yaml(run_dir, self.state["packed"][imgsz], int(v["channels"]),
+                                    pad_fill(int(v["channels"]), str(v["pad"])))
+        return v, data_yaml
+
+    def train(self) -> dict[str, Any]:
+        from pipeline.yolo.bench import reset_inference_flags, train_timed
+
+        p = self.plan
+        recipe = {**paper_recipe(), "batch": p.batch, "nbs": p.nbs, "workers": p.workers, "plots": False,
+                  "close_mosaic": 0, "warmup_epochs": 0.0}
+        stop_at = self.t0 + p.train_share * p.budget_s
+        runs: dict[str, Any] = {}
+        for s in p.train_sizes:
+            for name in VARIANTS:
+                key = f"{name}@{s}"
+                if time.perf_counter() > stop_at:
+                    runs[key] = {"status": "skipped", "reason": f"training budget ({p.train_share:.0%} of "
+                                                                f"{p.budget_s:.0f} s) used"}
+                    continue
+                try:
+                    v, data_yaml = self._prepare_run(s, name)
+                    rec = train_timed(v, data_yaml, self._run_dir(s, name).parent, name,
+                                      {**recipe, "imgsz": s}, p.device, p.train_batches, p.train_warmup, stop_at)
+                    runs[key] = {"status": "ok", **rec}
+                    log.info("train %s: %.1f images/s, %.4f s per batch (median), %s s per optimiser step", key,
+                             rec["images_per_s"], rec["s_per_batch"]["median"], rec["s_per_optimizer_step"])
+                except Exception as exc:  # noqa: BLE001  the other runs still go
+                    log.exception("train %s failed", key)
+                    runs[key] = {"status": "error", "error": f"{type(exc).__name__}: {exc}"[:2000]}
+        flags = reset_inference_flags()
+        ok = [r for r in runs.values() if r["status"] == "ok"]
+        return {"_status": "ok" if ok else "error", "recipe": recipe, "deterministic": True,
+                "flags_after": flags, "runs": runs}
+
+    def export(self) -> dict[str, Any]:
+        from pipeline import contracts
+        from pipeline.export import ParityError, compare, export_variant, read_packed
+        from pipeline.yolo.bench import save_untrained
+        from pipeline.yolo.infer import load_detector
+
+        out: dict[str, Any] = {}
+        errors = 0
+        for s in self.plan.latency_sizes:
+            cfg = self.cfg_for(s)
+            for name in VARIANTS:
+                key = f"{name}@{s}"
+                rec: dict[str, Any] = {}
+                try:
+                    weights = contracts.weights_path(cfg.train.out_dir, name)
+                    trained = self.doc["sections"].get("train", {}).get("result", {}).get("runs", {}).get(key, {})
+                    if weights.is_file() and trained.get("status") == "ok":
+                        rec["weights"] = f"trained {trained['batches_run']} batches"
+                    else:
+                        v, _ = self._prepare_run(s, name)
+                        save_untrained(v, weights, s)
+                        rec["weights"] = "untrained (no training run at this size)"
+                    t = time.perf_counter()
+                    try:
+                        e = export_variant(cfg, name)
+                        rec["status"] = "ok"
+                    except ParityError as exc:
+                        e = contracts.read_json(Path(cfg.export.out_dir) / name / "export.json", "export record")
+                        rec.update(status="parity failed", error=str(exc))
+                        errors += 1
+                    rec["export_s"] = round(time.perf_counter() - t, 2)
+                    rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
+                    folder = Path(cfg.export.out_dir) / name
+                    if self.plan.device != "cpu":  # the GPU model against onnxruntime, for the record
+                        files = contracts.run_val_images(cfg.train.out_dir, name)[: int(cfg.export.parity_frames)]
+                        gpu = load_detector(folder / "model.pt", device=self.plan.device)
+                        ort = load_detector(folder / "model.onnx", device="cpu")
+                        ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det))]
+                        par = compare(gpu, ort, [read_packed(f, gpu.channels) for f in files], ops,
+                                      float(cfg.export.parity_match_iou))
+                        rec["parity_gpu_torch_vs_onnxruntime"] = {k: par[k] for k in ("max_abs_diff",
+                                                                                      "detections_match")}
+                except Exception as exc:  # noqa: BLE001
+                    log.exception("export %s failed", key)
+                    rec.update(status="error", error=f"{type(exc).__name__}: {exc}"[:2000])
+                    errors += 1
+                out[key] = rec
+        self.state["export_ok"] = {k for k, r in out.items() if r.get("status") == "ok"}
+        return {"_status": "ok" if not errors else "error", "variants": out}
+
+    def latency(self) -> dict[str, Any]:
+        from pipeline.yolo.bench import network_timer
+        from pipeline.yolo.infer import load_detector
+
+        p = self.plan
+        out: dict[str, Any] = {"input": "random tensor already on the device, batch 1; network only (incl. sync)"}
+        for s in p.latency_sizes:
+            folder = Path(self.cfg_for(s).export.out_dir)
+            dets = {n: load_detector(folder / n / "model.pt", device=p.device) for n in VARIANTS}
+            timers = {(n, prec): network_timer(dets[n].model, dets[n].channels, s, p.device, prec == "fp16")
+                      for n in VARIANTS for prec in ("fp32", "fp16")}
+            ort = {n: load_detector(folder / n / "model.onnx", device="cpu") for n in VARIANTS}
+            xs = {n: np.random.default_rng(0).random((1, ort[n].channels, s, s), dtype=np.float32) for n in VARIANTS}
+            times: dict[tuple[str, str], list[float]] = {k: [] for k in timers}
+            ort_ms: dict[str, list[float]] = {n: [] for n in VARIANTS}
+            for fn in timers.values():
+                fn(p.latency_warmup)
+            for n in VARIANTS:
+                ort[n].forward(xs[n])
+            rounds = 0
+            for r in range(p.latency_rounds):
+                if rounds and time.perf_counter() > self.deadline:
+                    break
+                order = VARIANTS if r % 2 == 0 else VARIANTS[::-1]
+                for n in order:
+                    for prec in ("fp32", "fp16"):
+                        times[(n, prec)] += timers[(n, prec)](p.latency_iters)
+                    for _ in range(p.ort_iters):
+                        t0 = time.perf_counter()
+                        ort[n].forward(xs[n])
+                        ort_ms[n].append(1e3 * (time.perf_counter() - t0))
+                rounds += 1
+            rec: dict[str, Any] = {"rounds": rounds, "rounds_planned": p.latency_rounds}
+            for n in VARIANTS:
+                rec[n] = {prec: _stats(times[(n, prec)]) for prec in ("fp32", "fp16")}
+                rec[n]["onnxruntime_cpu"] = _stats(ort_ms[n])
+                for prec in ("fp32", "fp16"):
+                    rec[n][prec]["fps"] = round(1000.0 / rec[n][prec]["median"], 1)
+            rec["ratio_dual_mga_over_rgb"] = {
+                k: round(rec["dual_mga"][k]["median"] / rec["rgb"][k]["median"], 3)
+                for k in ("fp32", "fp16", "onnxruntime_cpu")}
+            rec["detect_ms"] = self._detect_path(dets)
+            out[str(s)] = rec
+            del dets, timers
+        out["paper_ratio"] = PAPER["ratio"]
+        return out
+
+    def _detect_path(self, dets: dict[str, Any]) -> dict[str, Any]:
+        """The whole Detector.detect (letterbox, host-device copies, network FP32, NMS) on the generated frames."""
+        frames, masks = self.state["frames"], self.state["masks"]
+        out: dict[str, Any] = {}
+        for n, det in dets.items():
+            det.detect(frames[0], masks[0] if det.channels == 4 else None)  # warm-up
+            parts: dict[str, list[float]] = {}
+            for i in range(self.plan.detect_frames):
+                j = i % len(frames)
+                det.detect(frames[j], masks[j] if det.channels == 4 else None)
+                for k, v in det.last_timings.items():
+                    parts.setdefault(k, []).append(v)
+            total = [sum(x) for x in zip(*parts.values())]
+            out[n] = {"total_ms": _stats(total), **{k: _stats(v)["median"] for k, v in parts.items()}}
+        return out
+
+    def tensorrt(self) -> dict[str, Any]:
+        from pipeline.yolo.infer import load_detector, tensorrt_available
+
+        ok, why = tensorrt_available()
+        if not ok:
+            return {"_status": "not available", "available": False, "reason": why}
+        out: dict[str, Any] = {"available": True}
+        exp = self.doc["sections"].get("export", {}).get("result", {}).get("variants", {})
+        for key, rec in exp.items():
+            trt = rec.get("tensorrt")
+            if not isinstance(trt, dict):
+                out[key] = {"status": "not built", "reason": str(trt)}
+                continue
+            det = load_detector(trt["path"], device=self.plan.device)
+            x = np.random.default_rng(0).random((1, det.channels, *det.imgsz), dtype=np.float32)
+            for _ in range(self.plan.latency_warmup):
+                det.forward(x)
+            ms = []
+            for _ in range(self.plan.latency_rounds * self.plan.latency_iters):
+                t0 = time.perf_counter()
+                det.forward(x)
+                ms.append(1e3 * (time.perf_counter() - t0))
+            out[key] = {"status": "ok", "half": trt.get("half"), "ms_incl_copies": _stats(ms),
+                        "parity_max_abs_diff": trt.get("parity", {}).get("max_abs_diff")}
+        return out
+
+    def stream(self) -> dict[str, Any]:
+        from pipeline.frontends import make_frontend
+        from pipeline.runtime import OnlineRuntime, drive, open_source, thread_split
+        from pipeline.yolo.infer import load_detector
+
+        p = self.plan
+        s = p.latency_sizes[0]
+        folder = self.work / "frames"
+        folder.mkdir(exist_ok=True)
+        for t, f in enumerate(self.state["frames"], start=1):
+            cv2.imwrite(str(folder / f"{t:07d}.jpg"), f, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        export_dir = Path(self.cfg_for(s).export.out_dir)
+        dets = {n: load_detector(export_dir / n / "model.pt", device=p.device) for n in VARIANTS}
+        cv_default = cv2.getNumThreads()
+
+        def one(name: str, pipelined: bool, max_frames: int | None = None) -> dict[str, Any]:
+            det = dets[name]
+            fe = make_frontend(self.cfg, "online", stream=str(folder)) if det.channels == 4 else None
+            threads = thread_split(pipelined)
+            if threads["opencv"] is not None:
+                cv2.setNumThreads(int(threads["opencv"]))
+            try:
+                rt = OnlineRuntime(det, fe, "dual", det.channels == 4, None, conf=0.25)
+                r = drive(rt, open_source(folder), pipelined, 2, max_frames)
+            finally:
+                cv2.setNumThreads(cv_default)
+            st = {k: _stats(v)["median"] for k, v in r["stages"].items() if v}
+            return {"fps": round(r["frames"] / r["wall_s"], 2), "frames": r["frames"], "stages_ms_median": st,
+                    "opencv_threads": threads["opencv"] or cv_default}
+
+        for n in VARIANTS:
+            one(n, False, max_frames=4)  # warm-up
+        runs: dict[str, list[dict[str, Any]]] = {}
+        for r in range(p.stream_rounds):
+            if r and time.perf_counter() > self.deadline:
+                break
+            for label, name, pipelined in (("dual_mga_sequential", "dual_mga", False),
+                                           ("dual_mga_pipelined", "dual_mga", True), ("rgb_sequential", "rgb", False)):
+                runs.setdefault(label, []).append(one(name, pipelined))
+        best = {k: max(v, key=lambda x: x["fps"]) for k, v in runs.items()}
+        seq = best["dual_mga_sequential"]["stages_ms_median"]
+        front = seq.get("read_ms", 0.0) + seq.get("frontend_ms", 0.0)
+        back = sum(seq.get(k, 0.0) for k in ("preprocess_ms", "detector_ms", "postprocess_ms"))
+        bound = 1000.0 / max(front, back)
+        return {"imgsz": s, "frame_size": list(p.frame_size), "frames": len(self.state["frames"]),
+                "detector": f"dual_mga torch FP32 on {p.device} (TorchDetector)", "best_of_rounds": best,
+                "fps_rounds": {k: [x["fps"] for x in v] for k, v in runs.items()},
+                "front_thread_ms": round(front, 3), "detector_thread_ms": round(back, 3),
+                "pipelined_bound_fps": round(bound, 2),
+                "pipelined_fraction_of_bound": round(best["dual_mga_pipelined"]["fps"] / bound, 3)}
+
+    def run(self) -> dict[str, Any]:
+        self.section("machine", self.machine)
+        self.section("data", self.data, needs=("machine",))
+        self.section("frontend", self.frontend, needs=("data",))
+        self.section("dataset", self.dataset, needs=("frontend",))
+        self.section("train", self.train, needs=("dataset",))
+        self.section("export", self.export, needs=("dataset",))
+        self.section("latency", self.latency, needs=("export",))
+        self.section("tensorrt", self.tensorrt, needs=("machine",))
+        self.section("stream", self.stream, needs=("export",))
+        self.doc["imports"] = third_party_imports()
+        self.doc["machine_end"] = {"loadavg": [round(x, 2) for x in os.getloadavg()]}
+        self.write()
+        return self.doc
+
+
+def bench_gpu(cfg: Any, out: Path, dry_run: bool = False, device: str | None = None,
+              budget_s: float | None = None) -> dict[str, Any]:
+    """Run the check (see the module docstring) and write ``out/gpu.json`` and ``out/gpu.md``; returns the record."""
+    plan = plan_for(dry_run, device, budget_s)
+    with tempfile.TemporaryDirectory(prefix="bench_gpu_") as td:
+        doc = Check(cfg, plan, Path(out), Path(td)).run()
+    bad = {k: v["status"] for k, v in doc["sections"].items() if v["status"] not in ("ok", "not available")}
+    log.info("gpu check: %.0f s; wrote %s and %s%s", doc["elapsed_s"], Path(out) / "gpu.json", Path(out) / "gpu.md",
+             f"; not ok: {bad}" if bad else "")
+    return doc
+
+
+# ------------------------------------------------------------------------------------------------ markdown
+def _f(x: Any, nd: int = 2) -> str:
+    return f"{x:.{nd}f}" if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x)
+
+
+def render_markdown(doc: dict[str, Any]) -> str:
+    """gpu.md from the record (every figure in it comes from gpu.json)."""
+    secs = doc["sections"]
+    m = secs.get("machine", {}).get("result", {})
+    lines = [f"# GPU check ({doc['date']}{', dry run on the CPU' if doc['dry_run'] else ''})", "",
+             f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
+             f"{doc.get('elapsed_s', '?')} s of a {doc['budget_s']:.0f} s budget. One run, one machine; untrained or "
+             "briefly trained weights (the architecture's cost, not its accuracy).", ""]
+    if m:
+        lines += [f"Machine: GPU {m.get('gpu') or 'none'}"
+                  + (f" ({m.get('gpu_memory_gib')} GiB, compute {m.get('compute_capability')})" if m.get("gpu") else "")
+                  + f"; torch {m.get('torch')} (CUDA {m.get('cuda_runtime')}, cuDNN {m.get('cudnn')}); CPU "
+                  f"{m.get('cpu')} x{m.get('cpu_count')} (affinity {m.get('cpu_affinity')}), {m.get('memory_gib')} GiB; "
+                  f"load average at the start {m.get('loadavg_start')}; ultralytics "
+                  f"{(m.get('versions') or {}).get('ultralytics')}, onnxruntime {(m.get('versions') or {}).get('onnxruntime')}.", ""]
+    lines += ["| section | status | seconds | note |", "|---|---|---|---|"]
+    for name, s in secs.items():
+        note = s.get("reason") or s.get("error") or (s.get("result") or {}).get("reason", "")
+        lines.append(f"| {name} | {s['status']} | {s.get('seconds', '')} | {str(note).splitlines()[0][:200] if note else ''} |")
+    lines.append("")
+
+    tr = secs.get("train", {}).get("result")
+    if tr:
+        lines += ["## Training throughput", "",
+                  f"The project's trainer (MotionTrainer, results.csv read without polars), paper recipe "
+                  f"({tr['recipe'].get('optimizer')}, batch {tr['recipe']['batch']}, nbs {tr['recipe']['nbs']}, "
+                  f"mosaic {tr['recipe'].get('mosaic')}, {tr['recipe']['workers']} workers), deterministic, one short "
+                  "run each; warm-up batches excluded; a batch's time includes waiting for the dataloader.", "",
+                  "| run | AMP | images/s | s/batch (median) | s/optimiser step | accumulate | timed batches | "
+                  "peak GPU GiB | setup s | loss finite |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for key, r in tr["runs"].items():
+            if r["status"] != "ok":
+                lines.append(f"| {key} | {r['status']}: {r.get('reason') or r.get('error', '')} |||||||||")
+                continue
+            lines.append(f"| {key} | {r['amp']} | {_f(r['images_per_s'], 1)} | {_f(r['s_per_batch']['median'], 4)} | "
+                         f"{_f(r['s_per_optimizer_step'], 4)} | {r['accumulate']} | {r['timed_batches']} | "
+                         f"{r['peak_gpu_memory_gib']} | {r['setup_s']} | {r['loss_finite']} |")
+        lines.append("")
+
+    lat = secs.get("latency", {}).get("result")
+    if lat:
+        lines += ["## Detector latency (batch 1)", "",
+                  f"{lat['input']}; rgb and dual_mga alternating in rounds. Paper: dual_mga costs x{lat['paper_ratio']} "
+                  f"in FPS ({PAPER['fps_rgb']} / {PAPER['fps_dual_mga']}, {PAPER['where']}).", "",
+                  "| imgsz | variant | FP32 ms median / p95 | FP16 ms median / p95 | FP16 FPS | onnxruntime CPU ms | "
+                  "detect() ms (letterbox+copies+net+NMS) |", "|---|---|---|---|---|---|---|"]
+        for s, rec in lat.items():
+            if not isinstance(rec, dict) or "ratio_dual_mga_over_rgb" not in rec:
+                continue
+            for n in VARIANTS:
+                r = rec[n]
+                lines.append(f"| {s} | {n} | {_f(r['fp32']['median'], 3)} / {_f(r['fp32']['p95'], 3)} | "
+                             f"{_f(r['fp16']['median'], 3)} / {_f(r['fp16']['p95'], 3)} | {_f(r['fp16']['fps'], 1)} | "
+                             f"{_f(r['onnxruntime_cpu']['median'], 2)} | "
+                             f"{_f(rec['detect_ms'][n]['total_ms']['median'], 2)} |")
+            q = rec["ratio_dual_mga_over_rgb"]
+            lines.append(f"| {s} | **dual_mga / rgb** | x{_f(q['fp32'], 3)} | x{_f(q['fp16'], 3)} | "
+                         f"(paper x{lat['paper_ratio']}) | x{_f(q['onnxruntime_cpu'], 3)} | |")
+        lines.append("")
+
+    ex = secs.get("export", {}).get("result")
+    if ex:
+        lines += ["## ONNX export and parity", "", "`pipeline.export.export_variant` (the export stage's function): "
+                  "onnxruntime CPU against PyTorch CPU on the packed val frames; the GPU model against onnxruntime "
+                  "for the record.", "",
+                  "| run | status | weights | export s | max abs diff (bound) | detections match | GPU torch vs ORT |",
+                  "|---|---|---|---|---|---|---|"]
+        for key, r in ex["variants"].items():
+            par = r.get("parity") or {}
+            g = r.get("parity_gpu_torch_vs_onnxruntime") or {}
+            lines.append(f"| {key} | {r.get('status')} {r.get('error', '')[:120]} | {r.get('weights', '')} | "
+                         f"{r.get('export_s', '')} | {_f(par.get('max_abs_diff', ''), 6)} ({par.get('atol', '')}) | "
+                         f"{par.get('detections_match', '')} | {_f(g.get('max_abs_diff', ''), 6)} |")
+        lines.append("")
+
+    trt = secs.get("tensorrt", {})
+    res = trt.get("result") or {}
+    lines += ["## TensorRT", ""]
+    if res.get("available") is False:
+        lines += [f"TensorRT: not available: {res['reason']}.", ""]
+    elif res:
+        lines += ["| run | status | ms incl. copies (median) |", "|---|---|---|"]
+        for key, r in res.items():
+            if isinstance(r, dict):
+                lines.append(f"| {key} | {r['status']} {r.get('reason', '')} | "
+                             f"{_f((r.get('ms_incl_copies') or {}).get('median', ''), 3)} |")
+        lines.append("")
+    else:
+        lines += [f"TensorRT: {trt.get('status', 'not run')}: {trt.get('reason') or trt.get('error', '')}", ""]
+
+    fe = secs.get("frontend", {}).get("result")
+    if fe:
+        lines += ["## Online front end (CPU)", "",
+                  f"ORB, long mode `{fe['long_mode']}`, {fe['frame_size'][0]}x{fe['frame_size'][1]} frames, steady frames "
+                  f"only (after {fe['steady_after']}); {fe['cpu_count']} CPUs.", "",
+                  "| OpenCV threads | ms/frame median / p95 | frames/s of one stream |", "|---|---|---|"]
+        for label in ("opencv_all_cores", "opencv_1_thread"):
+            r = fe[label]
+            lines.append(f"| {r['threads']} | {_f(r['ms']['median'])} / {_f(r['ms']['p95'])} | "
+                         f"{_f(r['fps_one_core_stream'], 1)} |")
+        lines.append("")
+
+    st = secs.get("stream", {}).get("result")
+    if st:
+        b = st["best_of_rounds"]
+        lines += ["## Stream end to end", "",
+                  f"`pipeline.runtime.drive` over {st['frames']} JPEG frames {st['frame_size'][0]}x{st['frame_size'][1]}, "
+                  f"{st['detector']} at {st['imgsz']} px; best of the rounds {st['fps_rounds']}.", "",
+                  "| run | FPS | front end ms | detector ms (network) |", "|---|---|---|---|"]
+        for k, r in b.items():
+            sm = r["stages_ms_median"]
+            lines.append(f"| {k} | {_f(r['fps'], 1)} | {_f(sm.get('frontend_ms', '-'))} | "
+                         f"{_f(sm.get('detector_ms', '-'))} |")
+        lines += ["", f"Pipelined bound 1000 / max(front {_f(st['front_thread_ms'])} ms, detector "
+                  f"{_f(st['detector_thread_ms'])} ms) = {_f(st['pipelined_bound_fps'], 1)} FPS; the pipelined run "
+                  f"reached {_f(st['pipelined_fraction_of_bound'], 3)} of it.", ""]
+    if doc.get("imports"):
+        lines += ["## Imported distributions", "", ", ".join(f"{k} {v}" for k, v in doc["imports"].items()), ""]
+    return "\n".join(lines)
