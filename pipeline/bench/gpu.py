@@ -97,11 +97,11 @@ class Plan:
 def plan_for(dry_run: bool, device: str | None = None, budget_s: float | None = None) -> Plan:
     """The full plan for one H100 (7 minutes in all) or the CPU dry run's tiny one."""
     if dry_run:
-        return Plan(device=device or "cpu", dry_run=True, budget_s=budget_s or 600.0, train_share=0.8,
+        return Plan(device=device or "cpu", dry_run=True, budget_s=600.0 if budget_s is None else budget_s, train_share=0.8,
                     frame_size=(320, 180), frames=10, train_sizes=(64,), latency_sizes=(64,), batch=2, nbs=4,
                     workers=0, train_batches=4, train_warmup=1, val_images=2, latency_warmup=1, latency_rounds=2,
                     latency_iters=3, ort_iters=2, detect_frames=3, stream_rounds=1)
-    return Plan(device=device or "cuda:0", dry_run=False, budget_s=budget_s or 360.0, train_share=0.6,
+    return Plan(device=device or "cuda:0", dry_run=False, budget_s=360.0 if budget_s is None else budget_s, train_share=0.6,
                 frame_size=(1344, 756), frames=64, train_sizes=(320, 640), latency_sizes=(640, 320), batch=8, nbs=64,
                 workers=8, train_batches=48, train_warmup=8, val_images=4, latency_warmup=30, latency_rounds=6,
                 latency_iters=50, ort_iters=10, detect_frames=40, stream_rounds=2)
@@ -408,15 +408,16 @@ class Check:
                     rec["export_s"] = round(time.perf_counter() - t, 2)
                     rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
                     folder = Path(cfg.export.out_dir) / name
-                    if self.plan.device != "cpu":  # the GPU model against onnxruntime, for the record
-                        files = contracts.run_val_images(cfg.train.out_dir, name)[: int(cfg.export.parity_frames)]
-                        gpu = load_detector(folder / "model.pt", device=self.plan.device)
-                        ort = load_detector(folder / "model.onnx", device="cpu")
-                        ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det))]
-                        par = compare(gpu, ort, [read_packed(f, gpu.channels) for f in files], ops,
-                                      float(cfg.export.parity_match_iou))
-                        rec["parity_gpu_torch_vs_onnxruntime"] = {k: par[k] for k in ("max_abs_diff",
-                                                                                      "detections_match")}
+                    # the model on the check's device (the GPU) against onnxruntime, for the record (on the CPU
+                    # of a dry run it repeats the stage's own check)
+                    files = contracts.run_val_images(cfg.train.out_dir, name)[: int(cfg.export.parity_frames)]
+                    dev = load_detector(folder / "model.pt", device=self.plan.device)
+                    ort = load_detector(folder / "model.onnx", device="cpu")
+                    ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det))]
+                    par = compare(dev, ort, [read_packed(f, dev.channels) for f in files], ops,
+                                  float(cfg.export.parity_match_iou))
+                    rec["parity_device_torch_vs_onnxruntime"] = {"device": self.plan.device, **{
+                        k: par[k] for k in ("max_abs_diff", "detections_match")}}
                 except Exception as exc:  # noqa: BLE001
                     log.exception("export %s failed", key)
                     rec.update(status="error", error=f"{type(exc).__name__}: {exc}"[:2000])
@@ -661,13 +662,15 @@ def render_markdown(doc: dict[str, Any]) -> str:
     ex = secs.get("export", {}).get("result")
     if ex:
         lines += ["## ONNX export and parity", "", "`pipeline.export.export_variant` (the export stage's function): "
-                  "onnxruntime CPU against PyTorch CPU on the packed val frames; the GPU model against onnxruntime "
+                  "onnxruntime CPU against PyTorch CPU on the packed val frames; the model on the check's device "
+                  "against onnxruntime "
                   "for the record.", "",
-                  "| run | status | weights | export s | max abs diff (bound) | detections match | GPU torch vs ORT |",
+                  "| run | status | weights | export s | max abs diff (bound) | detections match | "
+                  f"{doc['device']} torch vs ORT: max abs diff |",
                   "|---|---|---|---|---|---|---|"]
         for key, r in ex["variants"].items():
             par = r.get("parity") or {}
-            g = r.get("parity_gpu_torch_vs_onnxruntime") or {}
+            g = r.get("parity_device_torch_vs_onnxruntime") or {}
             lines.append(f"| {key} | {r.get('status')} {r.get('error', '')[:120]} | {r.get('weights', '')} | "
                          f"{r.get('export_s', '')} | {_f(par.get('max_abs_diff', ''), 6)} ({par.get('atol', '')}) | "
                          f"{par.get('detections_match', '')} | {_f(g.get('max_abs_diff', ''), 6)} |")
