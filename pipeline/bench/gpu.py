@@ -21,10 +21,10 @@ that needs a failed one is skipped, and so is every section that would start aft
    mosaic, 8 workers), AMP on a GPU, deterministic as pipeline.train sets it; ``warmup_epochs`` 0 and
    ``close_mosaic`` 0 so the few timed batches are steady-state ones. Timed after every batch (GPU sync); the first
    batches are warm-up (excluded).
-6. ``export``: the export stage's own function (:func:`pipeline.export.export_variant`: ONNX through ultralytics'
-   exporter, onnxslim, parity against PyTorch with onnxruntime on the CPU, a TensorRT engine where TensorRT exists)
-   on the weights the training left (an untrained checkpoint of the same architecture when that run did not happen);
-   and the same parity check of the GPU PyTorch model against onnxruntime, for the record.
+6. ``export``: the export stage itself (``python -m pipeline.export`` in its own process, as DVC runs it: ONNX
+   through ultralytics' exporter, onnxslim, parity against PyTorch with onnxruntime on the CPU, a TensorRT engine
+   where TensorRT exists) on the weights the training left (an untrained checkpoint of the same architecture when
+   that run did not happen); then the same parity measure for the model on the check's device against onnxruntime.
 7. ``latency``: the network at batch 1 on a tensor already on the device, FP32 and FP16 (``model.half()``), rgb and
    dual_mga alternating in rounds (same machine state), median and p95, the dual_mga / rgb ratio against the paper's
    x1.104 (79.6 / 72.1 FPS, TensorRT on a Jetson); onnxruntime CPU the same way; and the whole
@@ -154,6 +154,29 @@ def third_party_imports() -> dict[str, str]:
     return out
 
 
+def device_parity(dev: Any, ort: Any, files: list[Path], conf: float, iou: float, max_det: int,
+                  match_iou: float) -> dict[str, Any]:
+    """The export stage's parity measure for a second pair of runtimes (the model on the check's device against
+    onnxruntime): the largest |difference| of the raw head outputs on the same pre-processed packed frames, and
+    whether the detections after NMS match one to one (same class, IoU >= ``match_iou``)."""
+    from pipeline.scoring import greedy_match
+
+    diff, n_a, n_b, matched = 0.0, 0, 0, 0
+    for f in files:
+        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+        frame = np.ascontiguousarray(img[:, :, :3])
+        mask = np.ascontiguousarray(img[:, :, 3]) if dev.channels == 4 else None
+        x, _ = dev.preprocess(frame, mask)
+        ya, yb = dev.forward(x), ort.forward(x)
+        diff = max(diff, float(np.abs(ya.astype(np.float64) - yb).max()))
+        da, db = dev.decode(ya, conf, iou, max_det), ort.decode(yb, conf, iou, max_det)
+        n_a, n_b = n_a + len(da), n_b + len(db)
+        if len(da) and len(db):
+            matched += len(greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes))
+    return {"frames": len(files), "max_abs_diff": diff, "detections": [n_a, n_b], "matched": matched,
+            "detections_match": n_a == n_b == matched}
+
+
 class Check:
     """One run of the check: the plan, the shared state between sections, the record, the writer."""
 
@@ -162,8 +185,11 @@ class Check:
         self.t0 = time.perf_counter()
         self.deadline = self.t0 + plan.budget_s
         self.state: dict[str, Any] = {}
+        from pipeline.bench.record import machine
+
         self.doc: dict[str, Any] = {"schema": SCHEMA, "dry_run": plan.dry_run, "device": plan.device,
                                     "date": dt.datetime.now().isoformat(timespec="seconds"),
+                                    "machine": machine(opencv=cv2.__version__),
                                     "budget_s": plan.budget_s, "plan": asdict(plan), "paper": PAPER, "sections": {}}
 
     # -- bookkeeping
@@ -194,14 +220,12 @@ class Check:
         self.write()
 
     def write(self) -> None:
-        from pipeline.io import atomic_write_json, atomic_write_text
+        """gpu.json and gpu.md as they stand (the project's benchmark record writer: atomic, load average)."""
+        from pipeline.bench.record import write_record
 
         self.doc["elapsed_s"] = round(self.elapsed(), 1)
         self.doc["within_budget"] = self.elapsed() <= self.plan.budget_s
-        self.out.mkdir(parents=True, exist_ok=True)
-        doc = _finite(self.doc)
-        atomic_write_json(self.out / "gpu.json", doc)
-        atomic_write_text(self.out / "gpu.md", render_markdown(doc))
+        write_record(_finite(self.doc), self.out, "gpu", lambda d: render_markdown(d).splitlines())
 
     def cfg_for(self, imgsz: int) -> Any:
         """params with the run directories, export folder and size of this check's ``imgsz`` runs."""
@@ -228,7 +252,7 @@ class Check:
         return {**facts, "cpu": cpu_model(), "cpu_count": os.cpu_count(),
                 "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
                 "memory_gib": round(psutil.virtual_memory().total / 2**30, 1), "platform": platform.platform(),
-                "opencv_threads": cv2.getNumThreads(), "loadavg_start": [round(x, 2) for x in os.getloadavg()],
+                "opencv_threads": cv2.getNumThreads(),
                 "versions": versions()}
 
     def data(self) -> dict[str, Any]:
@@ -330,19 +354,26 @@ class Check:
 
     def _prepare_run(self, imgsz: int, name: str) -> tuple[dict[str, Any], Path]:
         """(variant, data.yaml) of run ``name`` at ``imgsz``, written as pipeline.train writes it."""
+        import yaml
         from omegaconf import OmegaConf
 
         from pipeline.config import run_spec
-        from pipeline.contracts import pad_fill
-        from pipeline.train import write_data_yaml
+        from pipeline.contracts import pad_fill, run_data_yaml
+        from pipeline.io import atomic_write_text
 
         v = OmegaConf.to_container(run_spec(self.cfg, name).variant, resolve=True)
         assert isinstance(v, dict)
         v.pop("export", None)
-        run_dir = self._run_dir(imgsz, name)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        data_yaml = write_data_yaml(run_dir, self.state["packed"][imgsz], int(v["channels"]),
-                                    pad_fill(int(v["channels"]), str(v["pad"])))
+        packed = Path(self.state["packed"][imgsz]).resolve()
+        src = yaml.safe_load((packed / "dataset.yaml").read_text())
+        # the run's dataset yaml as pipeline.train writes it (docs/contracts.md): the packed splits, the variant's
+        # channels and pad_fill, ultralytics' label cache in the run directory
+        doc = {"train": str(packed / src["train"]), "val": str(packed / src["val"]), "names": src["names"],
+               "channels": int(v["channels"]), "pad_fill": pad_fill(int(v["channels"]), str(v["pad"])),
+               "label_cache_dir": "."}
+        data_yaml = run_data_yaml(self.work / f"models_{imgsz}", name)
+        data_yaml.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(data_yaml, yaml.safe_dump(doc, sort_keys=False))
         return v, data_yaml
 
     def train(self) -> dict[str, Any]:
@@ -376,54 +407,59 @@ class Check:
                 "flags_after": flags, "runs": runs}
 
     def export(self) -> dict[str, Any]:
+        import subprocess
+
+        from omegaconf import OmegaConf
+
         from pipeline import contracts
-        from pipeline.export import ParityError, compare, export_variant, read_packed
         from pipeline.yolo.bench import save_untrained
         from pipeline.yolo.infer import load_detector
 
         out: dict[str, Any] = {}
         errors = 0
+        trained = self.doc["sections"].get("train", {}).get("result", {}).get("runs", {})
         for s in self.plan.latency_sizes:
             cfg = self.cfg_for(s)
             for name in VARIANTS:
-                key = f"{name}@{s}"
-                rec: dict[str, Any] = {}
+                weights = contracts.weights_path(cfg.train.out_dir, name)
+                t = trained.get(f"{name}@{s}", {})
+                if weights.is_file() and t.get("status") == "ok":
+                    out[f"{name}@{s}"] = {"weights": f"trained {t['batches_run']} batches"}
+                else:
+                    v, _ = self._prepare_run(s, name)
+                    save_untrained(v, weights, s)
+                    out[f"{name}@{s}"] = {"weights": "untrained (no training run at this size)"}
+            # the export stage itself (every variant of export.variants), as dvc would run it: its own process
+            params = self.work / f"params_{s}.yaml"
+            OmegaConf.save(cfg, params)
+            t0 = time.perf_counter()
+            left = max(60.0, self.deadline - time.perf_counter() + 60.0)
+            proc = subprocess.run([sys.executable, "-m", "pipeline.export", "--params", str(params)],
+                                  capture_output=True, text=True, timeout=min(600.0, left))
+            took = round(time.perf_counter() - t0, 2)
+            for name in VARIANTS:
+                rec = out[f"{name}@{s}"]
+                rec["export_s_all_variants"] = took
+                folder = Path(cfg.export.out_dir) / name
+                path = folder / "export.json"
+                if not path.is_file() or (proc.returncode and not (folder / "model.onnx").is_file()):
+                    rec.update(status="error", error=f"pipeline.export exited {proc.returncode}: "
+                                                     f"{proc.stderr.strip()[-1500:]}")
+                    errors += 1
+                    continue
+                e = contracts.read_json(path, "export record")
+                rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
+                rec["status"] = "ok" if e["parity"]["passed"] else "parity failed"
+                errors += rec["status"] != "ok"
                 try:
-                    weights = contracts.weights_path(cfg.train.out_dir, name)
-                    trained = self.doc["sections"].get("train", {}).get("result", {}).get("runs", {}).get(key, {})
-                    if weights.is_file() and trained.get("status") == "ok":
-                        rec["weights"] = f"trained {trained['batches_run']} batches"
-                    else:
-                        v, _ = self._prepare_run(s, name)
-                        save_untrained(v, weights, s)
-                        rec["weights"] = "untrained (no training run at this size)"
-                    t = time.perf_counter()
-                    try:
-                        e = export_variant(cfg, name)
-                        rec["status"] = "ok"
-                    except ParityError as exc:
-                        e = contracts.read_json(Path(cfg.export.out_dir) / name / "export.json", "export record")
-                        rec.update(status="parity failed", error=str(exc))
-                        errors += 1
-                    rec["export_s"] = round(time.perf_counter() - t, 2)
-                    rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
-                    folder = Path(cfg.export.out_dir) / name
-                    # the model on the check's device (the GPU) against onnxruntime, for the record (on the CPU
-                    # of a dry run it repeats the stage's own check)
                     files = contracts.run_val_images(cfg.train.out_dir, name)[: int(cfg.export.parity_frames)]
                     dev = load_detector(folder / "model.pt", device=self.plan.device)
                     ort = load_detector(folder / "model.onnx", device="cpu")
-                    ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det))]
-                    par = compare(dev, ort, [read_packed(f, dev.channels) for f in files], ops,
-                                  float(cfg.export.parity_match_iou))
-                    rec["parity_device_torch_vs_onnxruntime"] = {"device": self.plan.device, **{
-                        k: par[k] for k in ("max_abs_diff", "detections_match")}}
-                except Exception as exc:  # noqa: BLE001
-                    log.exception("export %s failed", key)
-                    rec.update(status="error", error=f"{type(exc).__name__}: {exc}"[:2000])
-                    errors += 1
-                out[key] = rec
-        self.state["export_ok"] = {k for k, r in out.items() if r.get("status") == "ok"}
+                    rec["parity_device_torch_vs_onnxruntime"] = {"device": self.plan.device, **device_parity(
+                        dev, ort, files, float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det),
+                        float(cfg.export.parity_match_iou))}
+                except Exception as exc:  # noqa: BLE001  the record says why; the export itself stands
+                    rec["parity_device_torch_vs_onnxruntime"] = {"error": f"{type(exc).__name__}: {exc}"[:1000]}
         return {"_status": "ok" if not errors else "error", "variants": out}
 
     def latency(self) -> dict[str, Any]:
@@ -577,7 +613,6 @@ class Check:
         self.section("tensorrt", self.tensorrt, needs=("machine",))
         self.section("stream", self.stream, needs=("export",))
         self.doc["imports"] = third_party_imports()
-        self.doc["machine_end"] = {"loadavg": [round(x, 2) for x in os.getloadavg()]}
         self.write()
         return self.doc
 
@@ -607,12 +642,16 @@ def render_markdown(doc: dict[str, Any]) -> str:
              f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
              f"{doc.get('elapsed_s', '?')} s of a {doc['budget_s']:.0f} s budget. One run, one machine; untrained or "
              "briefly trained weights (the architecture's cost, not its accuracy).", ""]
+    if doc.get("machine"):
+        from pipeline.bench.record import machine_line
+
+        lines += [machine_line(doc["machine"], "at the last write"), ""]
     if m:
-        lines += [f"Machine: GPU {m.get('gpu') or 'none'}"
+        lines += [f"GPU and runtimes: GPU {m.get('gpu') or 'none'}"
                   + (f" ({m.get('gpu_memory_gib')} GiB, compute {m.get('compute_capability')})" if m.get("gpu") else "")
                   + f"; torch {m.get('torch')} (CUDA {m.get('cuda_runtime')}, cuDNN {m.get('cudnn')}); CPU "
                   f"{m.get('cpu')} x{m.get('cpu_count')} (affinity {m.get('cpu_affinity')}), {m.get('memory_gib')} GiB; "
-                  f"load average at the start {m.get('loadavg_start')}; ultralytics "
+                  f"ultralytics "
                   f"{(m.get('versions') or {}).get('ultralytics')}, onnxruntime {(m.get('versions') or {}).get('onnxruntime')}.", ""]
     lines += ["| section | status | seconds | note |", "|---|---|---|---|"]
     for name, s in secs.items():
@@ -661,18 +700,18 @@ def render_markdown(doc: dict[str, Any]) -> str:
 
     ex = secs.get("export", {}).get("result")
     if ex:
-        lines += ["## ONNX export and parity", "", "`pipeline.export.export_variant` (the export stage's function): "
+        lines += ["## ONNX export and parity", "", "`python -m pipeline.export` (the export stage, its own process): "
                   "onnxruntime CPU against PyTorch CPU on the packed val frames; the model on the check's device "
                   "against onnxruntime "
                   "for the record.", "",
-                  "| run | status | weights | export s | max abs diff (bound) | detections match | "
+                  "| run | status | weights | export s (both variants) | max abs diff (bound) | detections match | "
                   f"{doc['device']} torch vs ORT: max abs diff |",
                   "|---|---|---|---|---|---|---|"]
         for key, r in ex["variants"].items():
             par = r.get("parity") or {}
             g = r.get("parity_device_torch_vs_onnxruntime") or {}
             lines.append(f"| {key} | {r.get('status')} {r.get('error', '')[:120]} | {r.get('weights', '')} | "
-                         f"{r.get('export_s', '')} | {_f(par.get('max_abs_diff', ''), 6)} ({par.get('atol', '')}) | "
+                         f"{r.get('export_s_all_variants', '')} | {_f(par.get('max_abs_diff', ''), 6)} ({par.get('atol', '')}) | "
                          f"{par.get('detections_match', '')} | {_f(g.get('max_abs_diff', ''), 6)} |")
         lines.append("")
 
