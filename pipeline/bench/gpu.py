@@ -59,10 +59,15 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
+from pipeline.paper import TABLE1
+
 log = logging.getLogger(__name__)
 
 VARIANTS = ("rgb", "dual_mga")
-PAPER = {"fps_rgb": 79.6, "fps_dual_mga": 72.1, "ratio": round(79.6 / 72.1, 3), "where": "TensorRT, Jetson (Table I)"}
+# the paper's Table I detector FPS (pipeline.paper): dual_mga costs rgb's FPS / its own
+PAPER = {"fps_rgb": TABLE1["rgb"].fps, "fps_dual_mga": TABLE1["dual_mga"].fps,
+         "ratio": round(TABLE1["rgb"].fps / TABLE1["dual_mga"].fps, 3),
+         "where": "Table I: Jetson Orin Nano, TensorRT FP16"}
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 TRAIN_RECIPE_KEYS = ("optimizer", "lr0", "mosaic", "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience")
 SCHEMA = 1
@@ -225,7 +230,8 @@ class Check:
 
         self.doc["elapsed_s"] = round(self.elapsed(), 1)
         self.doc["within_budget"] = self.elapsed() <= self.plan.budget_s
-        write_record(_finite(self.doc), self.out, "gpu", lambda d: render_markdown(d).splitlines())
+        title = "GPU check" + (", dry run on the CPU" if self.plan.dry_run else "")
+        write_record(_finite(self.doc), self.out, "gpu", title, markdown_body, note="at the last write")
 
     def cfg_for(self, imgsz: int) -> Any:
         """params with the run directories, export folder and size of this check's ``imgsz`` runs."""
@@ -634,18 +640,13 @@ def _f(x: Any, nd: int = 2) -> str:
     return f"{x:.{nd}f}" if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x)
 
 
-def render_markdown(doc: dict[str, Any]) -> str:
-    """gpu.md from the record (every figure in it comes from gpu.json)."""
+def markdown_body(doc: dict[str, Any]) -> list[str]:
+    """gpu.md below its title and machine line (every figure in it comes from gpu.json)."""
     secs = doc["sections"]
     m = secs.get("machine", {}).get("result", {})
-    lines = [f"# GPU check ({doc['date']}{', dry run on the CPU' if doc['dry_run'] else ''})", "",
-             f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
+    lines = ["", f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
              f"{doc.get('elapsed_s', '?')} s of a {doc['budget_s']:.0f} s budget. One run, one machine; untrained or "
              "briefly trained weights (the architecture's cost, not its accuracy).", ""]
-    if doc.get("machine"):
-        from pipeline.bench.record import machine_line
-
-        lines += [machine_line(doc["machine"], "at the last write"), ""]
     if m:
         lines += [f"GPU and runtimes: GPU {m.get('gpu') or 'none'}"
                   + (f" ({m.get('gpu_memory_gib')} GiB, compute {m.get('compute_capability')})" if m.get("gpu") else "")
@@ -758,4 +759,4 @@ def render_markdown(doc: dict[str, Any]) -> str:
                   f"reached {_f(st['pipelined_fraction_of_bound'], 3)} of it.", ""]
     if doc.get("imports"):
         lines += ["## Imported distributions", "", ", ".join(f"{k} {v}" for k, v in doc["imports"].items()), ""]
-    return "\n".join(lines)
+    return lines

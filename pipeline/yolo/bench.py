@@ -172,7 +172,7 @@ def save_untrained(variant: Mapping[str, Any], path: Path, imgsz: int, nc: int =
     from pipeline.yolo.model import build_model
 
     torch.manual_seed(seed)
-    model = build_model(dict(variant), nc=nc)
+    model = build_model(dict(variant), nc=nc, imgsz=int(imgsz))
     model.names = {i: f"class{i}" for i in range(nc)}
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save({"epoch": -1, "model": copy.deepcopy(model).half(), "ema": None,
