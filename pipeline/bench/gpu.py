@@ -11,7 +11,7 @@ that needs a failed one is skipped, and so is every section that would start aft
 1. ``machine``: GPU, torch / CUDA / cuDNN versions, CPU model and count, the runtimes' versions.
 2. ``data``: one synthetic sequence (:func:`pipeline.scene.synthesize_sequence`, 1344x756, VisDrone-like), its
    labels through the ingest rules (:func:`pipeline.visdrone.convert_rows`).
-3. ``frontend``: the online front end (:func:`pipeline.frontends.make_frontend` mode ``online``, the serving
+3. ``frontend``: the online front end (:func:`pipeline.frontend_config.make_frontend` mode ``online``, the serving
    ``masks.online.long_mode``) on those frames, per frame on the steady frames, OpenCV with its default threads and
    with 1 thread (the pipelined stream's setting); its dual masks feed the next sections.
 4. ``dataset``: packed 4-channel PNGs (:func:`pipeline.contracts.pack_arrays`) at every size, the dataset yaml.
@@ -278,13 +278,14 @@ class Check:
                 "boxes": sum(len(x.splitlines()) for x in labels)}
 
     def frontend(self) -> dict[str, Any]:
-        from pipeline.frontends import make_frontend
+        from pipeline.frontend_config import make_frontend
 
         frames = self.state["frames"]
         long = int(self.cfg.masks.intervals.long)
+        kind = str(self.cfg.ablation.variants["dual_mga"].mask)  # the mask the motion variant takes
         out: dict[str, Any] = {"long_mode": str(self.cfg.masks.online.long_mode),
                                "features": str(self.cfg.masks.online.features), "steady_after": long,
-                               "frame_size": list(self.plan.frame_size)}
+                               "frame_size": list(self.plan.frame_size), "mask_kind": kind}
         # importing ultralytics sets cv2.setNumThreads(0) (sequential OpenCV) in this process, as in the stream
         default_threads = cv2.getNumThreads()
         out["opencv_threads_in_process"] = default_threads
@@ -299,7 +300,7 @@ class Check:
                     r = fe.push(frame, t)
                     dt_ms = 1e3 * (time.perf_counter() - t0)
                     if label == "opencv_all_cores":
-                        masks.append(r.masks.dual)
+                        masks.append(getattr(r.masks, kind))
                     if t > long:
                         ms.append(dt_ms)
                         for k, v in (r.timings or {}).items():
@@ -558,7 +559,7 @@ class Check:
         return out
 
     def stream(self) -> dict[str, Any]:
-        from pipeline.frontends import make_frontend
+        from pipeline.frontend_config import make_frontend
         from pipeline.runtime import OnlineRuntime, drive, open_source, thread_split
         from pipeline.yolo.infer import load_detector
 
@@ -579,7 +580,7 @@ class Check:
             if threads["opencv"] is not None:
                 cv2.setNumThreads(int(threads["opencv"]))
             try:
-                rt = OnlineRuntime(det, fe, "dual", det.channels == 4, None, conf=0.25)
+                rt = OnlineRuntime(det, fe, det.mask_kind or "dual", det.channels == 4, None, conf=0.25)
                 r = drive(rt, open_source(folder), pipelined, 2, max_frames)
             finally:
                 cv2.setNumThreads(cv_default)
