@@ -137,8 +137,10 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert "track@" in status and "train@" not in status and "evaluate@" not in status, status
     track_py.write_text(original)
     # Issue 22: a rerun of the masks stage with unchanged inputs writes the same data (timings are not in it), so
-    # dvc.lock keeps its hashes and no stage downstream is out of date.
+    # dvc.lock keeps its hashes and no stage downstream is out of date. The masks are removed first: a resumed run
+    # that skips every frame would prove nothing (on the smoke data the recompute takes seconds).
     lock = (repo / "dvc.lock").read_text()
+    shutil.rmtree(repo / params["masks"]["out_dir"])
     _sh(["dvc", "repro", "-f", "-s", "masks"], repo, timeout=600)
     assert _outs(repo, "masks") == _outs_of(lock, "masks")
     status = _sh(["dvc", "status"], repo, timeout=120)

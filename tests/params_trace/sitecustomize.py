@@ -1,11 +1,12 @@
 """Records which params keys a stage process really reads (the smoke DAG test's check of the static analysis in
 tests/test_architecture.py). Active only with ``PIPELINE_PARAMS_TRACE=<dir>`` and this folder on ``PYTHONPATH``:
-each ``python -m pipeline.<stage>`` process then writes ``<dir>/<pid>.json`` with its argv and the full keys it got
+each ``python -m pipeline.<stage>`` process then writes ``<dir>/<pid>-<ns>.json`` with its argv and the full keys it got
 from a DictConfig (attribute, item or ``.get``), not counting the schema check of ``pipeline.config``."""
 import atexit
 import json
 import os
 import sys
+import time
 
 _DIR = os.environ.get("PIPELINE_PARAMS_TRACE")
 if _DIR:
@@ -43,6 +44,6 @@ if _DIR:
     @atexit.register
     def _write() -> None:
         if sys.argv and os.sep + "pipeline" + os.sep in sys.argv[0]:
-            path = os.path.join(_DIR, f"{os.getpid()}.json")
+            path = os.path.join(_DIR, f"{os.getpid()}-{time.time_ns()}.json")  # pids are reused
             with open(path, "w") as fh:
                 json.dump({"argv": sys.argv, "keys": sorted(_seen)}, fh)
