@@ -150,6 +150,12 @@ ablation:
       fusion: mga
       pad: channel_aware
       init: identity
+    dual_mga_oracle:
+      arch: yolov8n
+      mask: oracle
+      channels: 4
+      fusion: mga
+      pad: channel_aware
   runs:
     rgb:
       variant: rgb
@@ -181,14 +187,32 @@ ablation:
     short_mga:
       variant: short_mga
       seed: 0
+    short_mga_s1:
+      variant: short_mga
+      seed: 1
+    short_mga_s2:
+      variant: short_mga
+      seed: 2
     long_mga:
       variant: long_mga
       seed: 0
+    long_mga_s1:
+      variant: long_mga
+      seed: 1
+    long_mga_s2:
+      variant: long_mga
+      seed: 2
+    dual_mga_oracle:
+      variant: dual_mga_oracle
+      seed: 0
+    dual_mga_oracle_s1:
+      variant: dual_mga_oracle
+      seed: 1
+    dual_mga_oracle_s2:
+      variant: dual_mga_oracle
+      seed: 2
     dual_mga_uniform_pad:
       variant: dual_mga_uniform_pad
-      seed: 0
-    dual_mga_identity_init:
-      variant: dual_mga_identity_init
       seed: 0
 evaluate:
   conf: 0.001
@@ -198,6 +222,7 @@ evaluate:
   crosscheck_tol: 0.01
   ignore_overlap: 0.5
   motion_state_dir: data/motion_state
+  oracle_masks_dir: data/oracle_masks
   motion_threshold_px_per_frame: 0.5
   split_recall_conf: 0.25
   online_variants:
@@ -209,6 +234,11 @@ evaluate:
   qualitative_frames: 3
   qualitative_conf: 0.25
   qualitative_match_iou: 0.5
+  quality_cover: 0.3
+  quality_speed_bins:
+  - 1.0
+  - 2.0
+  - 4.0
 export:
   variants:
   - rgb

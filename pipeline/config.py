@@ -67,7 +67,7 @@ def validate_params(cfg: DictConfig, where: str = PARAMS_FILE, overrides: Sequen
     the command-line override (of ``overrides``) when the value came from one, else the file ``where``."""
     from omegaconf.errors import OmegaConfBaseException
 
-    from pipeline.schema import CHOICES, CHOICES_FROM, Params
+    from pipeline.schema import CHOICES, CHOICES_ALSO, CHOICES_FROM, Params
 
     try:
         typed = OmegaConf.merge(OmegaConf.structured(Params), cfg)
@@ -84,7 +84,7 @@ def validate_params(cfg: DictConfig, where: str = PARAMS_FILE, overrides: Sequen
             if value not in allowed:
                 raise ConfigError(f"{_source(key, where, overrides)}: {key}: {value!r} is not one of {list(allowed)}")
     for pattern, source in CHOICES_FROM.items():
-        allowed = [v for _, v in _expand(typed, source + ".*")]
+        allowed = [v for _, v in _expand(typed, source + ".*")] + list(CHOICES_ALSO.get(pattern, ()))
         for key, value in _expand(typed, pattern):
             if value not in allowed:
                 raise ConfigError(f"{_source(key, where, overrides)}: {key}: {value!r} is not one of {source} "

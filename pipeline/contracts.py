@@ -33,6 +33,18 @@ def mask_kinds(cfg: Any) -> tuple[str, ...]:
     return tuple(str(k) for k in cfg.masks.kinds)
 
 
+ORACLE_KIND = "oracle"
+"""The ground-truth motion cue (stage oracle_masks): the frame's moving boxes (stage motion_state) rasterised. A
+control of the ablation (what a correct, complete motion cue buys: a ceiling), never a deployable mask: there is no
+ground truth online, so every online path refuses it (:func:`refuse_oracle`)."""
+
+
+
+def pack_kinds(cfg: Any) -> tuple[str, ...]:
+    """Every mask kind a packed dataset (and a variant's ``mask``) can be made of: ``masks.kinds`` and the oracle
+    (not a kind of the registry: it is drawn from the ground truth, not computed from the frames)."""
+    return (*mask_kinds(cfg), ORACLE_KIND)
+
 SPLITS: tuple[str, ...] = ("train", "val")
 
 INGEST_HINT = "run `dvc repro ingest` (or `python -m pipeline.ingest`)"
@@ -247,7 +259,8 @@ def motion_state_path(state_dir: str | Path, split: str) -> Path:
 
 
 def read_motion_state(state_dir: str | Path, split: str) -> dict[str, Any]:
-    """``{"method", "threshold_px_per_frame", "frames": {"<seq>/<frame>": [state per label row]}}``."""
+    """``{"method", "threshold_px_per_frame", "frames": {"<seq>/<frame>": [state per label row]},
+    "speeds": {"<seq>/<frame>": [own speed in px/frame at frame resolution, or null, per label row]}}``."""
     path = motion_state_path(state_dir, split)
     if not path.is_file():
         raise DataError(f"{path}: no motion-state file; run `dvc repro motion_state`")
@@ -263,9 +276,39 @@ def mask_path(masks_dir: str | Path, kind: str, split: str, seq: str, frame: int
     return Path(masks_dir) / kind / split / seq / f"{frame:07d}.png"
 
 
+def mask_root(cfg: Any, kind: str) -> Path:
+    """The folder that holds ``<kind>/<split>/<seq>/<frame:07d>.png`` of mask ``kind`` (:func:`mask_path`):
+    ``masks.out_dir`` for Algorithm 1's kinds, ``evaluate.oracle_masks_dir`` for the oracle (its own DVC output:
+    DVC rejects an output inside another)."""
+    return Path(cfg.evaluate.oracle_masks_dir if kind == ORACLE_KIND else cfg.masks.out_dir)
+
+
+def refuse_oracle(kind: str | None, what: str | Path) -> None:
+    """DataError when ``kind`` is the oracle: an online path (stream, tracking, latency, online masks) has no ground
+    truth to draw the mask from."""
+    if kind == ORACLE_KIND:
+        raise DataError(f"{what}: trained on oracle masks (the ground-truth moving boxes), a ceiling of the ablation "
+                        "and not deployable: there is no ground truth online; use a motion variant's weights "
+                        "(short/long/dual masks)")
+
+
 def mask_stats_path(masks_dir: str | Path, split: str, seq: str) -> Path:
     """Per frame and interval: ok/failed, reason, inliers, matches, reprojection error and H."""
     return Path(masks_dir) / "stats" / split / f"{seq}.json"
+
+
+def stats_homography(entry: Mapping[str, Any] | None, interval: str) -> np.ndarray | None:
+    """H(t, t-k) at frame resolution of interval ``short`` or ``long`` from one frame's entry of a masks stats file
+    (it maps frame t-k's pixels onto frame t's); None when the pair failed or has no reference."""
+    e = (entry or {}).get(interval) or {}
+    if e.get("failed") or not e.get("H"):
+        return None
+    H = np.asarray(e["H"], np.float64)
+    (w, h), (pw, ph) = entry["size"], entry["proc_size"]
+    if (w, h) != (pw, ph):  # estimated at the processing resolution: conjugate by the scale
+        S = np.diag([pw / w, ph / h, 1.0])
+        H = np.linalg.inv(S) @ H @ S
+    return H / H[2, 2]
 
 
 def read_mask(path: Path, height: int, width: int) -> np.ndarray:
@@ -521,6 +564,11 @@ def headline_path(metrics_dir: str | Path) -> Path:
     """``{"map50": {"<variant>": mean over its seeds}}`` (stage summarize): the one DVC metric, what
     ``dvc exp show`` and ``dvc metrics show/diff`` compare; every other number is in the files beside it."""
     return Path(metrics_dir) / "headline.json"
+
+
+def mask_quality_path(metrics_dir: str | Path) -> Path:
+    """The mask-quality table of every mask kind and online mode (stage mask_quality): ``<metrics_dir>/mask_quality.json``."""
+    return Path(metrics_dir) / "mask_quality.json"
 
 
 def track_metrics_path(metrics_dir: str | Path, run: str, tracker: str) -> Path:

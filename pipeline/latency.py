@@ -156,6 +156,9 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     dets = load_detectors(cfg, names)
     keys = list(dets)
     mask_kind = {n: str(run_spec(cfg, n).variant.mask) for n in names}
+    for n in names:
+        if int(run_spec(cfg, n).variant.channels) == 4:
+            contracts.refuse_oracle(mask_kind[n], f"export.variants: {n!r}")
     frames = contracts.read_manifest(cfg.data.interim_dir, "val")
     if not frames:
         raise DataError(f"{contracts.manifest_path(cfg.data.interim_dir, 'val')}: no frames")

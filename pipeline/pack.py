@@ -3,7 +3,9 @@
     python -m pipeline.pack --kind dual [key=value ...]
 
 Inputs (docs/contracts.md, :mod:`pipeline.contracts`): ``<data.interim_dir>/<split>/manifest.csv`` and ``labels/<seq>/<frame:07d>.txt`` from
-ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks. Output ``<data.packed_dir>/<kind>/``:
+ingest, ``<masks.out_dir>/<kind>/<split>/<seq>/<frame:07d>.png`` from masks (the oracle:
+``<evaluate.oracle_masks_dir>/oracle/...`` from oracle_masks, :func:`pipeline.contracts.mask_root`). Output
+``<data.packed_dir>/<kind>/``:
 ``images/<split>/<seq>_<frame:07d>.png``, ``labels/<split>/<seq>_<frame:07d>.txt`` and ``dataset.yaml`` with
 ``channels: 4`` and ``pad_fill: [114, 114, 114, 0]``. The RGB baseline reads the same PNGs with ``channels: 3``
 (OpenCV drops the 4th channel), so there is one packed copy per mask kind, not per variant.
@@ -76,7 +78,7 @@ def _signature(*paths: Path) -> list[list[int]]:
 
 def items_of(cfg: DictConfig, split: str, kind: str, root: Path = Path(".")) -> list[Item]:
     """The frames of ``split`` with their label and ``kind`` mask paths (the manifest parsed by contracts)."""
-    interim, masks = resolve(cfg.data.interim_dir, root), resolve(cfg.masks.out_dir, root)
+    interim, masks = resolve(cfg.data.interim_dir, root), resolve(contracts.mask_root(cfg, kind), root)
     return [Item(split, r.sequence, r.frame, resolve(r.image, root),
                  contracts.labels_path(interim, split, r.sequence, r.frame),
                  contracts.mask_path(masks, kind, split, r.sequence, r.frame), r.width, r.height)
@@ -131,8 +133,9 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
         out_root: parent of the per-kind output folders (default ``data.packed_dir``).
         root: what relative paths in params and manifests are relative to (the repository root).
     """
-    if kind not in mask_kinds(cfg):
-        raise ConfigError(f"--kind {kind!r}: expected one of masks.kinds {list(mask_kinds(cfg))}")
+    if kind not in contracts.pack_kinds(cfg):
+        raise ConfigError(f"--kind {kind!r}: expected one of masks.kinds {list(mask_kinds(cfg))} or "
+                          f"{contracts.ORACLE_KIND!r}")
     root = Path(root)
     out_root = resolve(cfg.data.packed_dir if out_root is None else out_root, root)
     out = out_root / kind
@@ -216,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_stage(
         "pipeline.pack",
         "Frames + motion masks -> 4-channel PNGs (B,G,R,M), YOLO labels and dataset.yaml in <data.packed_dir>/<kind>/. "
-        "Reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz.",
+        "Reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir (evaluate.oracle_masks_dir), train.imgsz.",
         lambda cfg, kind: pack(cfg, kind),
         argv,
         extra,

@@ -151,6 +151,7 @@ class EvaluateConf:
     crosscheck_tol: float = MISSING
     ignore_overlap: float = MISSING
     motion_state_dir: str = MISSING
+    oracle_masks_dir: str = MISSING
     motion_threshold_px_per_frame: float = MISSING
     split_recall_conf: float = MISSING
     online_variants: List[str] = MISSING
@@ -158,6 +159,8 @@ class EvaluateConf:
     qualitative_frames: int = MISSING
     qualitative_conf: float = MISSING
     qualitative_match_iou: float = MISSING
+    quality_cover: float = MISSING
+    quality_speed_bins: List[float] = MISSING
 
 
 @dataclass
@@ -234,6 +237,12 @@ CHOICES_FROM: dict[str, str] = {
 """Keys whose values must be among another key's list: a variant's ``mask`` is one of ``masks.kinds`` (which the
 masks stage and a test hold equal to the registry of :mod:`pipeline.motion.kinds`, so that adding a kind edits no
 list here)."""
+
+CHOICES_ALSO: dict[str, tuple[Any, ...]] = {
+    "ablation.variants.*.mask": ("oracle",),
+}
+"""Values allowed beside a :data:`CHOICES_FROM` list: the oracle control's mask (stage oracle_masks: drawn from the
+ground truth, so not a kind of the registry)."""
 
 OPTIONAL: tuple[str, ...] = ("ablation.variants.*.init", "ablation.variants.*.train", "ablation.variants.*.export")
 """Keys that conf/ may leave out (the schema's default applies)."""

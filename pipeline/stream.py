@@ -53,6 +53,7 @@ import cv2
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import contracts
 from pipeline.config import PARAMS_FILE, ConfigError, DataError, compose_params, load_params, setup_logging
 from pipeline.frontend_config import make_frontend
 from pipeline.motion.kinds import KINDS
@@ -196,6 +197,7 @@ def resolve_mask_kind(given: str | None, recorded: str | None, channels: int, we
                                        "(colour only, no mask); drop --mask-kind")
         return None
     if recorded is not None:
+        contracts.refuse_oracle(recorded, weights)
         if recorded not in MASK_KINDS:
             raise StreamError(f"{weights}: trained on {recorded!r} masks, which the front end does not compute "
                               f"(registered kinds: {list(MASK_KINDS)}, pipeline/motion/kinds.py)")

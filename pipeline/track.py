@@ -81,6 +81,7 @@ def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> di
     if det.channels != channels:
         raise DataError(f"{weights}: {det.channels} input channels, variant {variant!r} has {channels}; retrain it")
     kind = str(v.mask) if channels == 4 else None
+    contracts.refuse_oracle(kind, f"track: variant {variant!r}")
     if kind is not None and det.mask_kind is not None and det.mask_kind != kind:
         raise DataError(f"{weights}: trained on {det.mask_kind} masks (recorded), variant {variant!r} says {kind}")
     trk = Tracker(tracker)

@@ -1,6 +1,10 @@
-# The demo's runs: a run is a variant trained with one seed; train@<run>, evaluate@<run>. The headline comparison
-# (rgb, dual_concat, dual_mga) gets 3 seeds, so that its differences come with an interval (per-epoch val mAP50 swings
-# 5-10 points on 90 val frames); the other variants one. A seed-0 run is named like its variant.
+# The demo's runs: a run is a variant trained with one seed; train@<run>, evaluate@<run>. Every row that the reading
+# of the results rests on gets 3 seeds, so that its difference to rgb comes with an interval paired by seed (per-epoch
+# val mAP50 swings 5-10 points on 90 val frames): the headline (rgb, dual_concat, dual_mga), the single-interval masks
+# (short_mga, long_mga: one seed showed +3.4 / +5.3 against a fused dual_mga below rgb) and the oracle control
+# (dual_mga_oracle: MGA fed the true moving boxes, a ceiling, not deployable). The padding ablation gets one seed.
+# dual_mga_identity_init left the demo (its question is answered: its attention stays at its start); its variant stays
+# in base.yaml and the paper set (ablation=paper) runs it. A seed-0 run is named like its variant.
 defaults:
   - base
   - _self_
@@ -15,7 +19,13 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours, seed 0
   dual_mga_s1:            {variant: dual_mga, seed: 1}                # (run) seed 1
   dual_mga_s2:            {variant: dual_mga, seed: 2}                # (run) seed 2
-  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2
-  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3
+  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2, seed 0
+  short_mga_s1:           {variant: short_mga, seed: 1}               # (run) seed 1
+  short_mga_s2:           {variant: short_mga, seed: 2}               # (run) seed 2
+  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3, seed 0
+  long_mga_s1:            {variant: long_mga, seed: 1}                # (run) seed 1
+  long_mga_s2:            {variant: long_mga, seed: 2}                # (run) seed 2
+  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0}         # (run) control (ceiling, not deployable), seed 0
+  dual_mga_oracle_s1:     {variant: dual_mga_oracle, seed: 1}         # (run) seed 1
+  dual_mga_oracle_s2:     {variant: dual_mga_oracle, seed: 2}         # (run) seed 2
   dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
-  dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start

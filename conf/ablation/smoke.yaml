@@ -14,3 +14,4 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_s1:            {variant: dual_mga, seed: 1}                # (run) ours, seed 1
   dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
   dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start
+  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0}         # (run) control: the true moving boxes as the mask

@@ -6,6 +6,7 @@ metrics_dir: reports/metrics   # (str) <metrics_dir>/<variant>.json, info/, pr/,
 crosscheck_tol: 0.01           # (float) max |ultralytics - faster-coco-eval| mAP (fraction) accepted by the cross-check
 ignore_overlap: 0.5            # (float) coco_*_ignore: drop GT and detections with more than this area fraction in ignored regions
 motion_state_dir: data/motion_state  # (str) motion_state output: <dir>/<split>.json, one state per label row
+oracle_masks_dir: data/oracle_masks  # (str) oracle_masks output: <dir>/oracle/<split>/<seq>/<frame>.png, the moving boxes rasterised (its own folder: DVC outputs cannot nest)
 motion_threshold_px_per_frame: 0.5   # (float) real data: a box moves when its own speed (camera motion removed) exceeds this
 split_recall_conf: 0.25        # (float) confidence of the recall_moving / recall_static operating point (predict default)
 online_variants: [dual_mga]    # (list[str]) runs of dual-mask variants also scored on the online front end's val masks
@@ -13,3 +14,5 @@ online_modes: [cascade, direct, refine]  # (list[str]) long-interval modes of th
 qualitative_frames: 3          # (int) val images whose detections evaluate keeps for Fig. 4 (evenly spread, not picked)
 qualitative_conf: 0.25         # (float) confidence floor of those detections (ultralytics' predict default)
 qualitative_match_iou: 0.5     # (float) Fig. 4: a detection of both models = class-agnostic IoU >= this
+quality_cover: 0.3             # (float) mask_quality: a box counts as covered when at least this share of its pixels is set
+quality_speed_bins: [1.0, 2.0, 4.0]  # (list[float]) mask_quality: edges of the speed bins of moving boxes, px/frame at frame resolution (<1, 1-2, 2-4, >=4)

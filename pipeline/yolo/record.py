@@ -3,7 +3,8 @@
 One record, one writer (:func:`write_input_record`), one reader (:func:`read_input_record`):
 
 - ``channels``: 3 (colour) or 4 (colour + motion mask);
-- ``mask_kind``: the training mask of a 4-channel model (a kind of ``masks.kinds``), ``None`` for colour only;
+- ``mask_kind``: the training mask of a 4-channel model (a kind of ``masks.kinds``, or ``oracle``, which the
+  online paths refuse), ``None`` for colour only;
 - ``pad_fill``: the letterbox fill per channel it was trained with (``[114, 114, 114, 0]`` channel-aware,
   ``[114, 114, 114, 114]`` for the uniform-pad ablation); ``None`` in weights that predate the record, which then
   get the channel-aware fill (:func:`pipeline.contracts.pad_fill`), as before;
