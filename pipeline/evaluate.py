@@ -31,6 +31,9 @@ Protocols
   same predictions, ground truth split by motion state (:func:`pipeline.scoring.split_scores`: COCO's AP50; a
   detection that matches a box of the other state is neither a true nor a false positive; recall at
   ``evaluate.split_recall_conf``). How the state was decided is in the motion_state file (truth on synthetic data).
+- Found apart from classified (``map50_agnostic``, ``recall_agnostic`` and their ``_moving`` / ``_static``): the same
+  scores with every class merged into one (:func:`pipeline.scoring.class_agnostic_scores`), for all boxes and by
+  motion state.
 - Inside MGA (``mga_attention``, MGA variants): the mean attention A per level inside moving boxes, static boxes, on
   the background, and where the resized mask is set / not set (:mod:`pipeline.yolo.attention`).
 - Online masks (``--online <mode>``, stage ``evaluate_online@<variant>-<mode>``, a matrix over
@@ -54,15 +57,20 @@ from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.env import hardware_string
 from pipeline.io import atomic_write_json, atomic_write_text
 from pipeline.contracts import MOVING, STATIC
-from pipeline.scoring import coco_scores, drop_ignored, pr_rows, scale_regions, split_scores
+from pipeline.scoring import (AGNOSTIC_SCOPES, class_agnostic_scores, coco_scores, drop_ignored, pr_rows,
+                              scale_regions, split_scores)
 
 log = logging.getLogger("pipeline.evaluate")
+
+AGNOSTIC_KEYS: tuple[str, ...] = tuple(f"{m}_agnostic{'' if s == 'all' else '_' + s}" for m in ("map50", "recall")
+                                       for s in AGNOSTIC_SCOPES)
+"""``map50_agnostic``, ``map50_agnostic_moving``, ... ``recall_agnostic_static``: every class merged into one."""
 
 METRIC_KEYS: tuple[str, ...] = (
     "map50", "map50_95", "precision", "recall", "f1",
     "coco_map50", "coco_map50_95", "coco_map50_ignore", "coco_map50_95_ignore", "crosscheck_diff", "crosscheck_ok",
     "map50_moving", "map50_static", "recall_moving", "recall_static", "boxes_moving", "boxes_static",
-    "params", "gflops", "gflops_imgsz", "epochs_run", "val_images", "val_instances",
+    *AGNOSTIC_KEYS, "params", "gflops", "gflops_imgsz", "epochs_run", "val_images", "val_instances",
 )
 """Keys every metrics JSON has (numbers only; online-mask keys are added for ``evaluate.online_variants``)."""
 
@@ -187,6 +195,7 @@ def run_online(cfg: Any, variant: str, mode: str) -> dict[str, Any]:
     from pipeline.yolo.validate import validate
 
     v, model, _, data = load(cfg, variant)
+    contracts.refuse_oracle(str(v.mask), f"evaluate --online: {variant!r}")
     if int(v.channels) != 4:
         raise ConfigError(f"evaluate --online: {variant!r} is not a motion variant (channels {v.channels}); only "
                           "those see the online masks")
@@ -241,6 +250,8 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
     states = motion_states(cfg, gts)
     split = {st: split_scores(gts, states, val.predictions, code, iou=0.5, recall_conf=float(ev.split_recall_conf),
                               max_det=int(ev.max_det)) for st, code in (("moving", MOVING), ("static", STATIC))}
+    agnostic = class_agnostic_scores(gts, states, val.predictions, iou=0.5, recall_conf=float(ev.split_recall_conf),
+                                     max_det=int(ev.max_det))
 
     net = model.model
     r6 = lambda x: round(float(x), 6)  # noqa: E731
@@ -255,6 +266,8 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         "map50_moving": nan_none(split["moving"]["ap50"]), "map50_static": nan_none(split["static"]["ap50"]),
         "recall_moving": nan_none(split["moving"]["recall"]), "recall_static": nan_none(split["static"]["recall"]),
         "boxes_moving": split["moving"]["boxes"], "boxes_static": split["static"]["boxes"],
+        **{f"{m}_agnostic{'' if sc == 'all' else '_' + sc}": nan_none(agnostic[sc][k])
+           for m, k in (("map50", "ap50"), ("recall", "recall")) for sc in AGNOSTIC_SCOPES},
         "params": int(count_params(net)), "gflops": round(float(count_gflops(net, TABLE1_IMGSZ, channels)), 3),
         "gflops_imgsz": round(float(count_gflops(net, imgsz, channels)), 3),
         "epochs_run": _epochs_run(contracts.run_dir(cfg.train.out_dir, variant)),

@@ -188,6 +188,31 @@ def split_scores(gts: Sequence[ImageBoxes], states: Sequence[np.ndarray], dets: 
             "boxes": int(n_in)}
 
 
+AGNOSTIC_SCOPES: tuple[str, ...] = ("all", "moving", "static")
+"""The ground truth of the class-agnostic scores: every box, the moving boxes, the static boxes."""
+
+
+def class_agnostic_scores(gts: Sequence[ImageBoxes], states: Sequence[np.ndarray], dets: Sequence[ImageBoxes],
+                          iou: float = 0.5, recall_conf: float = 0.25, max_det: int = 1000
+                          ) -> dict[str, dict[str, float | int]]:
+    """"Found" apart from "classified": AP50 and recall with every class merged into one, for all boxes and for the
+    moving and the static ones (``{"all" | "moving" | "static": split_scores(...)}``).
+
+    Ground truth and detections keep their boxes and scores and lose their class; then :func:`split_scores` scores
+    them (``all``: every box in scope, the unknown ones too). The detections are those of the class-wise NMS, so
+    two detections of different classes on one target are one true and one false positive here (as in COCO's
+    class-agnostic evaluation without a second NMS). A motion cue that helps find targets but not name them shows
+    here and not in the per-class AP.
+    """
+    def merged(im: ImageBoxes) -> ImageBoxes:
+        return ImageBoxes(im.name, im.height, im.width, im.boxes, np.zeros(len(im.cls), int), im.conf)
+
+    g1, d1 = [merged(g) for g in gts], [merged(d) for d in dets]
+    kw = {"iou": iou, "recall_conf": recall_conf, "max_det": max_det}
+    return {"all": split_scores(g1, [np.full(len(g.cls), MOVING) for g in gts], d1, MOVING, **kw),
+            "moving": split_scores(g1, states, d1, MOVING, **kw), "static": split_scores(g1, states, d1, STATIC, **kw)}
+
+
 def coco_scores(gts: Sequence[ImageBoxes], dets: Sequence[ImageBoxes], nc: int, max_det: int) -> dict[str, float]:
     """mAP50 and mAP50-95 (fractions) of ``dets`` against ``gts`` with faster-coco-eval's COCO API.
 
@@ -285,3 +310,44 @@ def pr_rows(px: np.ndarray, prec_values: np.ndarray, points: int = PR_POINTS) ->
     grid = np.linspace(0.0, 1.0, points)
     yi = np.interp(grid, px, mean) if len(px) else np.zeros_like(grid)
     return [{"recall": round(float(r), 4), "precision": round(float(p), 6)} for r, p in zip(grid, yi)]
+
+
+# ---------------------------------------------------------------------------------------------- mask quality
+def pixel_boxes(boxes: np.ndarray, height: int, width: int) -> np.ndarray:
+    """``xyxy`` boxes -> the integer pixel ranges ``[x0, y0, x1, y1)`` they touch (floor / ceil, clipped)."""
+    b = np.asarray(boxes, np.float64).reshape(-1, 4)
+    x0 = np.clip(np.floor(b[:, 0]), 0, width)
+    y0 = np.clip(np.floor(b[:, 1]), 0, height)
+    x1 = np.clip(np.ceil(b[:, 2]), 0, width)
+    y1 = np.clip(np.ceil(b[:, 3]), 0, height)
+    return np.stack([x0, y0, x1, y1], 1).astype(np.int64)
+
+
+def box_coverage(mask: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Share of each box's pixels (:func:`pixel_boxes`) that are set in the boolean ``mask``; NaN for a box
+    without pixels in the frame."""
+    m = np.asarray(mask, bool)
+    out = np.full(len(np.asarray(boxes).reshape(-1, 4)), np.nan)
+    for i, (x0, y0, x1, y1) in enumerate(pixel_boxes(boxes, *m.shape)):
+        if x1 > x0 and y1 > y0:
+            out[i] = float(m[y0:y1, x0:x1].mean())
+    return out
+
+
+def box_union(boxes: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Boolean (height, width) mask of the pixels of any of ``boxes`` (:func:`pixel_boxes`)."""
+    m = np.zeros((height, width), bool)
+    for x0, y0, x1, y1 in pixel_boxes(boxes, height, width):
+        m[y0:y1, x0:x1] = True
+    return m
+
+
+def warp_boxes(boxes: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """The ``xyxy`` bounding boxes of ``boxes`` after the homography ``H`` (their 4 corners mapped)."""
+    b = np.asarray(boxes, np.float64).reshape(-1, 4)
+    if not len(b):
+        return b
+    corners = np.stack([b[:, [0, 1]], b[:, [2, 1]], b[:, [2, 3]], b[:, [0, 3]]], 1).reshape(-1, 2)
+    q = np.c_[corners, np.ones(len(corners))] @ np.asarray(H, np.float64).T
+    q = (q[:, :2] / q[:, 2:3]).reshape(-1, 4, 2)
+    return np.concatenate([q.min(1), q.max(1)], 1)

@@ -7,8 +7,9 @@ Reads the metrics file of every configured run (``ablation.runs``; never a glob)
 
     {"<variant>": {"seeds": [0, 1, 2],
                    "map50": {"mean", "std", "values"}, "map50_95": {...}, "map50_moving": {...}, "map50_static": {...},
+                   "map50_agnostic": {...}, "map50_agnostic_moving": {...}, ..., "recall_agnostic_static": {...},
                    "delta_map50_vs_rgb": {"mean", "ci95": [lo, hi], "values", "n", "shown"},   # not for rgb
-                   "delta_map50_95_vs_rgb": {...}, "delta_map50_moving_vs_rgb": {...}, "delta_map50_static_vs_rgb": {...}}}
+                   "delta_map50_95_vs_rgb": {...}, "delta_<every key above>_vs_rgb": {...}}}
 
 The differences are paired by seed (the run of the variant and the baseline's run with the same training seed see
 the same data and the same seeded augmentations); ``ci95`` is Student's t interval of the mean paired difference
@@ -36,7 +37,10 @@ from pipeline.io import atomic_write_json
 log = logging.getLogger("pipeline.summarize")
 
 BASELINE = "rgb"
-KEYS = ("map50", "map50_95", "map50_moving", "map50_static")
+KEYS = ("map50", "map50_95", "map50_moving", "map50_static",
+        # class-agnostic (every class merged into one): "found" apart from "classified", all / moving / static
+        "map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static",
+        "recall_agnostic", "recall_agnostic_moving", "recall_agnostic_static")
 
 
 def spread(values: Sequence[float]) -> dict[str, Any]:

@@ -8,6 +8,9 @@ import pytest
 from pipeline.contracts import MOVING, STATIC, UNKNOWN
 from pipeline.scoring import (
     ImageBoxes,
+    box_coverage,
+    box_union,
+    class_agnostic_scores,
     coco_scores,
     drop_ignored,
     fraction_inside,
@@ -15,6 +18,7 @@ from pipeline.scoring import (
     pr_rows,
     scale_regions,
     split_scores,
+    warp_boxes,
 )
 
 
@@ -202,3 +206,55 @@ def test_greedy_match_is_one_to_one_highest_iou_first():
     b = np.array([[1, 1, 11, 11]], float)
     assert greedy_match(a, b, 0.5) == [(1, 0)]
     assert greedy_match(a, b, 0.5, np.array([0, 1]), np.array([0])) == [(0, 0)]
+
+
+# ------------------------------------------------------------------------------------------- class-agnostic
+def test_class_agnostic_scores_count_a_found_but_misnamed_target():
+    """A moving car detected as a van and a static car detected as a car: per class, the moving split has AP 0 (the
+    van is a false positive, the car missed); class-agnostic, both are found (AP 1 and recall 1 in every scope)."""
+    g = ImageBoxes("s_0000001", 100, 100, [[10, 10, 20, 20], [50, 50, 60, 60]], [3, 3])
+    st = [np.array([MOVING, STATIC])]
+    d = ImageBoxes(g.name, 100, 100, [[10, 10, 20, 20], [50, 50, 60, 60]], [4, 3], [0.9, 0.8])
+    assert split_scores([g], st, [d], MOVING)["ap50"] == 0.0
+    ag = class_agnostic_scores([g], st, [d])
+    assert set(ag) == {"all", "moving", "static"}
+    for scope, n in (("all", 2), ("moving", 1), ("static", 1)):
+        assert ag[scope] == {"ap50": pytest.approx(1.0), "recall": 1.0, "boxes": n}, scope
+    # a miss of the static car: all = one of two found (recall 1/2), moving untouched, static 0
+    d1 = ImageBoxes(g.name, 100, 100, [[10, 10, 20, 20]], [4], [0.9])
+    ag = class_agnostic_scores([g], st, [d1])
+    assert ag["all"]["recall"] == 0.5 and ag["moving"]["ap50"] == pytest.approx(1.0) and ag["static"]["ap50"] == 0.0
+
+
+def test_class_agnostic_all_equals_single_class_coco_ap50():
+    """Scope ``all`` is COCO's AP50 of the data with every class relabelled 0 (faster-coco-eval, nc=1)."""
+    rng = np.random.default_rng(5)
+    gts, dets, states = [], [], []
+    for i in range(8):
+        n = int(rng.integers(1, 20))
+        xy = rng.uniform(0, 400, (n, 2))
+        b = np.concatenate([xy, xy + rng.uniform(5, 50, (n, 2))], 1)
+        gts.append(ImageBoxes(f"s_{i:07d}", 500, 500, b, rng.integers(0, 4, n)))
+        states.append(rng.choice([MOVING, STATIC, UNKNOWN], n))
+        db = b + rng.normal(0, 3, b.shape)
+        db[:, 2:] = np.maximum(db[:, 2:], db[:, :2] + 1)
+        dets.append(ImageBoxes(gts[-1].name, 500, 500, db, rng.integers(0, 4, n), rng.random(n)))
+    one = lambda ims: [ImageBoxes(x.name, x.height, x.width, x.boxes, np.zeros(len(x.cls), int), x.conf)  # noqa: E731
+                       for x in ims]
+    ag = class_agnostic_scores(gts, states, dets)
+    assert ag["all"]["ap50"] == pytest.approx(coco_scores(one(gts), one(dets), nc=1, max_det=1000)["map50"], abs=1e-9)
+    assert ag["all"]["boxes"] == sum(len(g.cls) for g in gts)
+    assert ag["moving"]["boxes"] + ag["static"]["boxes"] == sum(int((s != UNKNOWN).sum()) for s in states)
+
+
+# --------------------------------------------------------------------------------------------- mask quality
+def test_box_coverage_of_a_mask_covering_exactly_half_a_box():
+    m = np.zeros((20, 30), bool)
+    m[4:8, 10:20] = True  # the top half of the box [10, 4, 20, 12)
+    cov = box_coverage(m, np.array([[10, 4, 20, 12], [0, 0, 5, 5], [25.2, 15.5, 29.9, 19.1], [40, 0, 50, 5]]))
+    assert cov[0] == 0.5 and cov[1] == 0.0 and cov[2] == 0.0 and np.isnan(cov[3])  # the last is off the frame
+    u = box_union(np.array([[0, 0, 2, 2], [1, 1, 3, 3]]), 5, 5)
+    assert u.sum() == 7  # the overlap counted once
+    assert u[0, 0] and not u[0, 2]
+    shift = np.array([[1.0, 0, 5], [0, 1, -2], [0, 0, 1]])
+    assert warp_boxes(np.array([[10, 10, 20, 20]]), shift).tolist() == [[15, 8, 25, 18]]

@@ -25,8 +25,11 @@ def test_spread_and_paired_interval_by_hand():
 def _metrics(cfg, run: str, map50: float) -> None:
     f = contracts.metrics_path(cfg.evaluate.metrics_dir, run)
     f.parent.mkdir(parents=True, exist_ok=True)
-    f.write_text(json.dumps({"map50": map50, "map50_95": map50 / 2, "map50_moving": map50 + 0.1,
-                             "map50_static": map50 - 0.1}))
+    doc = {"map50": map50, "map50_95": map50 / 2, "map50_moving": map50 + 0.1, "map50_static": map50 - 0.1}
+    for k in ("map50", "recall"):  # class-agnostic: a little above the per-class numbers
+        doc.update({f"{k}_agnostic": map50 + 0.05, f"{k}_agnostic_moving": map50 + 0.15,
+                    f"{k}_agnostic_static": map50 - 0.05})
+    f.write_text(json.dumps(doc))
 
 
 def test_stage_pairs_by_seed(smoke_cfg):
@@ -48,6 +51,17 @@ def test_stage_pairs_by_seed(smoke_cfg):
     head = json.loads(contracts.headline_path(cfg.evaluate.metrics_dir).read_text())
     assert head == {"map50": {v: s[v]["map50"]["mean"] for v in cfg.ablation.variants}}
     assert head["map50"]["rgb"] == pytest.approx(0.25) and head["map50"]["dual_mga"] == pytest.approx(0.4)
+    for k in ("map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static", "recall_agnostic_moving"):
+        assert s["dual_mga"][f"delta_{k}_vs_rgb"]["mean"] == pytest.approx(0.15), k
+    assert s["rgb"]["map50_agnostic_moving"]["values"] == [pytest.approx(0.45), pytest.approx(0.35)]
+    # a metrics file without the class-agnostic keys (evaluated before they existed) is a clear error
+    _metrics(cfg, "dual_mga_s1", 0.3)
+    f = contracts.metrics_path(cfg.evaluate.metrics_dir, "dual_mga_s1")
+    f.write_text(json.dumps({k: v for k, v in json.loads(f.read_text()).items() if "agnostic" not in k}))
+    from pipeline.config import DataError
+
+    with pytest.raises(DataError, match="map50_agnostic"):
+        run(cfg)
 
 
 def test_missing_run_is_a_clear_error(smoke_cfg):
