@@ -8,6 +8,7 @@ and writes ``<evaluate.motion_state_dir>/<split>.json`` (:func:`pipeline.contrac
 
     {"split", "method": "truth" | "homography", "threshold_px_per_frame", "interval",
      "frames": {"<seq>/<frame>": [1 | 0 | -1 per label row]},     # moving | static | unknown
+     "speeds": {"<seq>/<frame>": [px/frame | null per label row]},  # own speed (truth, or the estimate below)
      "counts": {"moving", "static", "unknown"}, "estimate_agreement": fraction | null}
 
 How the state is decided:
@@ -69,8 +70,16 @@ def estimate_states(tracks: dict[tuple[str, int], list[contracts.TrackBox]], sta
     """Per (seq, frame), the homography estimate of each box's state (see the module docstring).
 
     ``stats[seq]`` is the ``frames`` mapping of the masks stage's stats file of that sequence."""
+    return {key: [UNKNOWN if v is None else MOVING if v > threshold else STATIC for v in speeds]
+            for key, speeds in estimate_speeds(tracks, stats, k).items()}
+
+
+def estimate_speeds(tracks: dict[tuple[str, int], list[contracts.TrackBox]], stats: dict[str, dict[str, Any]],
+                    k: int) -> dict[tuple[str, int], list[float | None]]:
+    """Per (seq, frame), each box's own speed in px/frame (camera motion removed, see the module docstring), None
+    where neither pair exists."""
     where = {(b.sequence, b.frame, b.target_id): b for boxes in tracks.values() for b in boxes}
-    out: dict[tuple[str, int], list[int]] = {}
+    out: dict[tuple[str, int], list[float | None]] = {}
     for (seq, t), boxes in tracks.items():
         st = stats.get(seq, {})
         states = []
@@ -84,8 +93,26 @@ def estimate_states(tracks: dict[tuple[str, int], list[contracts.TrackBox]], sta
                 H2 = _long_h(st, t + k)
                 if after is not None and H2 is not None:
                     speed = float(np.linalg.norm(_centre(after) - _apply(H2, _centre(b)))) / k
-            states.append(UNKNOWN if speed is None else MOVING if speed > threshold else STATIC)
+            states.append(speed)
         out[(seq, t)] = states
+    return out
+
+
+def truth_speeds(tracks: dict[tuple[str, int], list[contracts.TrackBox]], raw_dir: str, split: str
+                 ) -> dict[tuple[str, int], list[float | None]]:
+    """Per (seq, frame), each box's own speed from the synthetic truth (px/frame between t-1 and t; the target's
+    median speed at a frame without one); call after :func:`truth_states` has checked the files."""
+    out: dict[tuple[str, int], list[float | None]] = {}
+    truths: dict[str, dict[str, Any]] = {}
+    for (seq, t), boxes in tracks.items():
+        if seq not in truths:
+            truths[seq] = (contracts.read_truth(raw_dir, split, seq) or {}).get("targets", {})
+        row: list[float | None] = []
+        for b in boxes:
+            info = truths[seq].get(str(b.target_id)) or {}
+            v = (info.get("speed_px_per_frame") or {}).get(str(t), info.get("median_speed_px_per_frame"))
+            row.append(None if v is None else float(v))
+        out[(seq, t)] = row
     return out
 
 
@@ -123,9 +150,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             f = contracts.mask_stats_path(cfg.masks.out_dir, split, seq)
             if f.is_file():
                 stats[seq] = json.loads(f.read_text()).get("frames", {})
-        estimate = estimate_states(tracks, stats, k, thr)
+        est_speeds = estimate_speeds(tracks, stats, k)
+        estimate = {key: [UNKNOWN if v is None else MOVING if v > thr else STATIC for v in sp]
+                    for key, sp in est_speeds.items()}
         truth = truth_states(tracks, cfg.data.raw_dir, split)
         chosen, method = (truth, "truth") if truth is not None else (estimate, "homography")
+        speeds = truth_speeds(tracks, cfg.data.raw_dir, split) if truth is not None else est_speeds
         flat = [s for v in chosen.values() for s in v]
         agree = None
         if truth is not None:
@@ -134,7 +164,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         doc = {"split": split, "method": method, "threshold_px_per_frame": thr, "interval": k,
                "counts": {"moving": flat.count(MOVING), "static": flat.count(STATIC), "unknown": flat.count(UNKNOWN)},
                "estimate_agreement": agree,
-               "frames": {f"{seq}/{t}": v for (seq, t), v in sorted(chosen.items())}}
+               "frames": {f"{seq}/{t}": v for (seq, t), v in sorted(chosen.items())},
+               "speeds": {f"{seq}/{t}": [None if x is None else round(x, 3) for x in v]
+                          for (seq, t), v in sorted(speeds.items())}}
         atomic_write_json(contracts.motion_state_path(out_dir, split), doc)
         docs[split] = doc
         log.info("%s: %s boxes by %s (threshold %.2f px/frame over %d frames)%s", split, doc["counts"], method, thr,

@@ -19,6 +19,7 @@ from pipeline.motion.gmc import (
     resize_to,
     to_gray,
 )
+from pipeline.scoring import box_coverage, box_union
 
 FAST_PX_PER_FRAME = 1.0  # "fast" movers for the recall split: at least 1 px/frame (slower ones barely move in 1 frame)
 
@@ -48,14 +49,13 @@ def synthetic_quality(seq: Any, params: MaskParams, short: int = 1, long: int = 
         rl = estimate_homography(feats[t - 1 - long], feats[t - 1], seed=10 * t + 2)
         direct[t] = rl.H
         m = masks_from_pairs(g[t - 1], (g[t - 1 - short], rs), (g[t - 1 - long], rl), params).dual > 0
-        moving = np.zeros(shape, bool)
-        for o in seq.moving[t]:
-            if o.box is None:
-                continue
-            x0, y0, x1, y1 = _ibox(o.box, shape)
-            moving[y0:y1, x0:x1] = True
+        # the measures of the mask_quality stage (pipeline.scoring): found = any pixel of the box set
+        objs = [o for o in seq.moving[t] if o.box is not None]
+        xyxy = np.array([[o.box[0], o.box[1], o.box[0] + o.box[2], o.box[1] + o.box[3]] for o in objs]).reshape(-1, 4)
+        moving = box_union(xyxy, *shape)
+        for o, cover in zip(objs, box_coverage(m, xyxy)):
             if o.kind == "target" and o.visible >= min_visible:
-                found.append(bool(m[y0:y1, x0:x1].any()))
+                found.append(bool(cover > 0))
                 speeds.append(float(o.speed))
         clutter = np.zeros(shape, bool)
         for o in seq.clutter[t]:
