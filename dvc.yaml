@@ -90,6 +90,25 @@ stages:
     outs:
       - ${evaluate.motion_state_dir}
 
+  oracle_masks:  # control, not deployable: the moving boxes of motion_state rasterised as a mask kind (the masks' layout, its own folder)
+    cmd: python -m pipeline.oracle_masks
+    deps:
+      - pipeline/config.py
+      - pipeline/contracts.py
+      - pipeline/io.py
+      - pipeline/oracle_masks.py
+      - pipeline/schema.py
+      - ${data.interim_dir}   # manifest, tracks.csv (the boxes in label-row order)
+      - ${evaluate.motion_state_dir}
+    params:
+      - data.interim_dir
+      - data.splits
+      - evaluate.motion_state_dir
+      - evaluate.oracle_masks_dir
+      - masks.out_dir
+    outs:
+      - ${evaluate.oracle_masks_dir}
+
   pack:  # colour + mask -> 4-channel PNGs at the training size, labels, dataset yaml (one per mask kind)
     foreach: ${masks.kinds}  # the registry of pipeline/motion/kinds.py (a test checks conf/masks against it)
     do:
@@ -107,12 +126,36 @@ stages:
         - data.n_jobs
         - data.packed_dir
         - data.splits
+        - evaluate.oracle_masks_dir
         - masks.kinds
         - masks.out_dir
         - train.imgsz
       outs:
         - ${data.packed_dir}/${item}:
             persist: true
+
+  pack_oracle:  # pack@<kind> for the oracle control's masks (not a kind of masks.kinds: drawn from the truth)
+    cmd: python -m pipeline.pack --kind oracle
+    deps:
+      - pipeline/config.py
+      - pipeline/contracts.py
+      - pipeline/io.py
+      - pipeline/pack.py
+      - pipeline/schema.py
+      - ${data.interim_dir}
+      - ${evaluate.oracle_masks_dir}/oracle
+    params:
+      - data.interim_dir
+      - data.n_jobs
+      - data.packed_dir
+      - data.splits
+      - evaluate.oracle_masks_dir
+      - masks.kinds
+      - masks.out_dir
+      - train.imgsz
+    outs:
+      - ${data.packed_dir}/oracle:
+          persist: true
 
   online_masks:  # the val set re-packed with the online front end's masks, every kind, one folder per long mode (asymmetric paradigm)
     foreach: ${evaluate.online_modes}
@@ -302,6 +345,36 @@ stages:
           cache: false
     metrics:  # the one DVC metric: each variant's mean mAP50 (`dvc exp show`, `dvc metrics show`)
       - ${evaluate.metrics_dir}/headline.json:
+          cache: false
+
+  mask_quality:  # per mask kind and online mode: moving boxes covered by speed, static false motion, background, ghosts, no long reference
+    cmd: python -m pipeline.mask_quality
+    deps:
+      - pipeline/config.py
+      - pipeline/contracts.py
+      - pipeline/io.py
+      - pipeline/mask_quality.py
+      - pipeline/schema.py
+      - pipeline/scoring.py
+      - ${data.interim_dir}   # manifest, tracks.csv
+      - ${evaluate.motion_state_dir}
+      - ${masks.out_dir}/stats  # H(t, t-k) (ghost regions), failed long pairs
+      - ${data.packed_dir}    # every packed kind, the oracle's too (the masks MGA reads)
+      - ${data.packed_dir}_online  # every online-mask val set
+    params:
+      - data.interim_dir
+      - data.packed_dir
+      - data.splits
+      - evaluate.metrics_dir
+      - evaluate.motion_state_dir
+      - evaluate.online_modes
+      - evaluate.quality_cover
+      - evaluate.quality_speed_bins
+      - masks.intervals
+      - masks.out_dir
+      - train.imgsz
+    outs:  # a table read by the report (not a DVC metric: summarize's headline.json is the one)
+      - ${evaluate.metrics_dir}/mask_quality.json:
           cache: false
 
   evaluate_online:  # a variant scored on the online front end's val masks of one long mode

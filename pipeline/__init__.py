@@ -11,11 +11,13 @@ Stages:
 - ``ingest``: VisDrone2019-VID folders or zip files -> frame manifest, YOLO labels, tracks, ignored regions.
 - ``masks``: offline dual-interval motion masks (paper Algorithm 1), resumable and swapped in whole.
 - ``motion_state``: whether each ground-truth box is moving or static (the AP split by motion state).
+- ``oracle_masks``: a control's mask kind: the moving ground-truth boxes rasterised (a ceiling, not deployable).
 - ``pack``: frame + motion mask -> one 4-channel PNG per frame, YOLO labels, dataset yaml.
 - ``online_masks``: the val set re-packed with the online front end's dual masks (the asymmetric paradigm).
 - ``train``: one run (an ablation variant with one seed) trained from scratch with ultralytics.
 - ``evaluate``: a trained run scored on val, cross-checked with faster-coco-eval.
 - ``summarize``: every variant over its seeds, and its difference to the baseline with an interval.
+- ``mask_quality``: every mask kind and online mode against the truth (coverage by speed, false motion, ghosts).
 - ``export``: trained weights -> ONNX (+ TensorRT), checked against PyTorch.
 - ``latency``: per-frame latency of the front ends and of every exported detector.
 - ``track``: multi-object tracking on a variant's detections, scored with TrackEval.
@@ -42,7 +44,7 @@ Libraries:
 - ``runtime``: the online per-frame loop and frame sources shared by stream and track.
 - ``scene``: the synthetic video generator (pure functions, no files).
 - ``schema``: the typed schema of params.yaml, every key of conf/ with its type.
-- ``scoring``: COCO mAP, ignored regions, AP split by motion state, on plain arrays.
+- ``scoring``: COCO mAP, ignored regions, AP split by motion state, class-agnostic AP, mask coverage, on plain arrays.
 - ``timing``: one definition of median / p95 / mean of per-frame timings.
 - ``visdrone``: the VisDrone-VID / VisDrone-MOT annotation format and its drop rules.
 - ``motion``: (package) motion cues as pure array functions: SIFT/ORB, RANSAC, the dual-interval masks.

@@ -571,6 +571,14 @@ def mask_quality_path(metrics_dir: str | Path) -> Path:
     return Path(metrics_dir) / "mask_quality.json"
 
 
+def speed_bin_keys(edges: Sequence[float]) -> list[tuple[str, str]]:
+    """(json key, label) of the mask-quality speed bins of ``edges``: ``[1, 2, 4]`` -> lt_1 (<1), 1_2 (1-2),
+    2_4 (2-4), ge_4 (>=4); a decimal point is spelled ``p`` (``lt_0p5``)."""
+    e = [f"{float(x):g}" for x in edges]
+    out = [(f"lt_{e[0]}", f"<{e[0]}")] + [(f"{a}_{b}", f"{a}-{b}") for a, b in zip(e, e[1:])]
+    return [(k.replace(".", "p"), lab) for k, lab in out + [(f"ge_{e[-1]}", f">={e[-1]}")]]
+
+
 def track_metrics_path(metrics_dir: str | Path, run: str, tracker: str) -> Path:
     """Numbers only (not a DVC metric): HOTA, MOTA, IDF1, ... of ``tracker`` on ``run``'s detections (the track stage)."""
     return Path(metrics_dir) / f"track_{run}_{tracker}.json"

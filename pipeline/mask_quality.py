@@ -12,7 +12,7 @@ and own speed (stage motion_state: the synthetic truth, or the tracks and the ma
 the masks stage's homographies (``stats/``). Written to ``<evaluate.metrics_dir>/mask_quality.json``
 (:func:`pipeline.contracts.mask_quality_path`)::
 
-    {"cover", "speed_bins", "set_threshold", "intervals", "method": {split: "truth" | "homography"},
+    {"cover", "speed_bins", "set_threshold", "intervals": {"short", "long"},        # numbers only: a DVC metric
      "kinds": {kind: {split: {
         "frames", "moving_boxes", "moving_covered", "moving_mean_cover",
         "speed": {"lt_1" | "1_2" | "2_4" | "ge_4": {"boxes", "covered", "mean_cover"}}, "speed_unknown",
@@ -55,13 +55,6 @@ log = logging.getLogger("pipeline.mask_quality")
 
 SET_THRESHOLD = 128  # a packed mask pixel more than half covered by set frame pixels (INTER_AREA) counts as set
 ONLINE_SPLIT = "val"  # the online_masks stage packs the val split only
-
-
-def bin_keys(edges: Sequence[float]) -> list[tuple[str, str]]:
-    """(json key, label) of the speed bins of ``edges``: ``[1, 2, 4]`` -> lt_1 (<1), 1_2 (1-2), 2_4 (2-4), ge_4 (>=4)."""
-    e = [f"{x:g}" for x in edges]
-    out = [(f"lt_{e[0]}", f"<{e[0]}")] + [(f"{a}_{b}", f"{a}-{b}") for a, b in zip(e, e[1:])]
-    return [(k.replace(".", "p"), lab) for k, lab in out + [(f"ge_{e[-1]}", f">={e[-1]}")]]
 
 
 def _share(num: float, den: float) -> float | None:
@@ -118,7 +111,8 @@ class Tally:
 
         lo = [-np.inf, *self.edges]
         hi = [*self.edges, np.inf]
-        speed = {key: cov(mv[(sp >= a) & (sp < b)]) for (key, _), a, b in zip(bin_keys(self.edges), lo, hi)}
+        keys = [k for k, _ in contracts.speed_bin_keys(self.edges)]
+        speed = {key: cov(mv[(sp >= a) & (sp < b)]) for key, a, b in zip(keys, lo, hi)}
         m, s = cov(mv), cov(stc)
         return {"frames": self.frames, "moving_boxes": m["boxes"], "moving_covered": m["covered"],
                 "moving_mean_cover": m["mean_cover"], "speed": speed, "speed_unknown": int(np.isnan(sp).sum()),
@@ -218,11 +212,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     doc: dict[str, Any] = {"cover": cover, "speed_bins": edges, "set_threshold": SET_THRESHOLD,
                            "intervals": {"short": int(cfg.masks.intervals.short),
                                          "long": int(cfg.masks.intervals.long)},
-                           "method": {}, "kinds": {}}
+                           "kinds": {}}
     root = cfg.data.packed_dir
     for split in [str(s) for s in cfg.data.splits]:
         truth, method = split_truth(cfg, split)
-        doc["method"][split] = method
+        log.info("%s: motion state and speeds by %s", split, method)
         for kind in contracts.PACK_KINDS:
             doc["kinds"].setdefault(kind, {})[split] = kind_quality(
                 contracts.packed_dir(root, kind), split, truth, cover, edges, f"run `dvc repro pack@{kind}`")

@@ -69,6 +69,16 @@ def _delta(e: Entry, key: str, base: Entry | None) -> str:
     return "–" if v is None or b is None else f"{100 * (v - b):+.1f} (seed 0 only)"
 
 
+CONTROL_NOTE = " (control: ceiling, not deployable)"
+
+
+def _name(name: str, e: Entry | None = None) -> str:
+    """A variant's cell: the name, and for the oracle control (true moving boxes as the mask) that it is a ceiling
+    and not deployable, in every table it appears in."""
+    mask = (e.metrics or {}).get("mask") if e is not None else None
+    return f"`{name}`" + (CONTROL_NOTE if mask == contracts.ORACLE_KIND or "oracle" in name else "")
+
+
 def _missing_row(label: str, why: str, ncols: int) -> list[str]:
     return [label, f"*{why}*"] + [""] * (ncols - 2)
 
@@ -161,12 +171,74 @@ def table_motion_state(entries: Mapping[str, Entry], names: Sequence[str]) -> st
         if e is None:
             continue
         if not e.ok:
-            rows.append(_missing_row(f"`{name}`", e.why, len(header)))
+            rows.append(_missing_row(_name(name, e), e.why, len(header)))
             continue
         base_cell = name == "rgb"
-        rows.append([f"`{name}`", _stat(e, "map50_moving"), "(baseline)" if base_cell else _delta(e, "map50_moving", base),
+        rows.append([_name(name, e), _stat(e, "map50_moving"), "(baseline)" if base_cell else _delta(e, "map50_moving", base),
                      _stat(e, "map50_static"), "(baseline)" if base_cell else _delta(e, "map50_static", base),
                      _pct(e.metrics, "recall_moving"), _pct(e.metrics, "recall_static")])
+    return _table(header, rows)
+
+
+def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """Found apart from classified: class-agnostic AP50 (every class merged into one) of all, moving and static
+    boxes, with the paired difference to rgb, and the class-agnostic recall at the operating point."""
+    header = ["variant", "agnostic mAP50 all %", "Δ all vs rgb [95 % CI]", "agnostic AP50 moving %",
+              "Δ moving vs rgb [95 % CI]", "agnostic AP50 static %", "Δ static vs rgb [95 % CI]",
+              "agnostic recall moving %", "agnostic recall static %", "per-class mAP50 % (for reference)"]
+    base = entries.get("rgb")
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if e is None:
+            continue
+        if not e.ok:
+            rows.append(_missing_row(_name(name, e), e.why, len(header)))
+            continue
+        b = name == "rgb"
+        cells = [_name(name, e)]
+        for key in ("map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static"):
+            cells += [_stat(e, key), "(baseline)" if b else _delta(e, key, base)]
+        cells += [_stat(e, "recall_agnostic_moving"), _stat(e, "recall_agnostic_static"), _stat(e, "map50")]
+        rows.append(cells)
+    return _table(header, rows)
+
+
+def _mask_kind_label(kind: str) -> str:
+    if kind == contracts.ORACLE_KIND:
+        return "`oracle` (sanity row: the true moving boxes)"
+    if kind.startswith("dual_online_"):
+        return f"`dual`, online, long mode `{kind[len('dual_online_'):]}`"
+    return f"`{kind}`"
+
+
+def table_mask_quality(cfg: Any) -> str:
+    """The masks themselves, per kind and split (stage mask_quality): moving boxes covered (by own speed), static
+    boxes with motion, background and ghost pixels set, frames without a long reference."""
+    path = contracts.mask_quality_path(cfg.evaluate.metrics_dir)
+    if not path.is_file():
+        return f"*mask_quality stage has not run (no `{path}`): run `dvc repro mask_quality`*"
+    try:
+        doc = contracts.read_json(path, "run `dvc repro mask_quality`")
+        bins = contracts.speed_bin_keys(doc["speed_bins"])
+        cover = 100 * float(doc["cover"])
+        header = ["mask", "split", "frames", "moving boxes", f"moving covered ≥ {cover:g} % px", "mean covered share",
+                  *[f"covered, {lab} px/frame (n)" for _, lab in bins], "static boxes with motion",
+                  "background px set", f"ghost t-{doc['intervals']['short']} px set",
+                  f"ghost t-{doc['intervals']['long']} px set", "frames without t-" + str(doc["intervals"]["long"]),
+                  "moving boxes on them"]
+        rows = []
+        for kind, by_split in doc["kinds"].items():
+            for split, r in by_split.items():
+                rows.append([_mask_kind_label(kind), split, str(r["frames"]), str(r["moving_boxes"]),
+                             _pct(r, "moving_covered"), _pct(r, "moving_mean_cover"),
+                             *[f"{_pct(r['speed'][k], 'covered')} ({r['speed'][k]['boxes']})" for k, _ in bins],
+                             _pct(r, "static_false_motion"), _fmt(None if r["background_fp"] is None
+                                                                  else 100 * r["background_fp"], 2),
+                             _pct(r, "ghost_short"), _pct(r, "ghost_long"), _pct(r, "frames_no_long_ref"),
+                             _pct(r, "moving_boxes_no_long_ref")])
+    except (KeyError, TypeError, ValueError) as exc:  # the table still renders, saying why
+        return f"*{path}: unreadable ({exc!r}); rerun `dvc repro mask_quality`*"
     return _table(header, rows)
 
 
@@ -180,7 +252,7 @@ def table_attention(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
         if e is None or not e.ok or not isinstance(e.metrics.get("mga_attention"), Mapping):
             continue
         for level, d in e.metrics["mga_attention"].items():
-            rows.append([f"`{name}`", level, *(_fmt(num(d.get(k)), 3) for k in
+            rows.append([_name(name, e), level, *(_fmt(num(d.get(k)), 3) for k in
                                                ("moving", "static", "background", "mask_on", "mask_off"))])
     return _table(header, rows) if rows else "*no MGA variant evaluated*"
 
@@ -198,7 +270,7 @@ def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str])
         cols = read_results_csv(contracts.run_dir(cfg.train.out_dir, e.runs[0]) / "results.csv")
         steps = cols.get("optimizer_steps")
         seeds = (e.summary or {}).get("seeds")
-        rows.append([f"`{name}`", ", ".join(e.runs) + (f" ({', '.join(map(str, seeds))})" if seeds else ""),
+        rows.append([_name(name, e), ", ".join(e.runs) + (f" ({', '.join(map(str, seeds))})" if seeds else ""),
                      str(len(cols.get("epoch", []))) if cols else "–",
                      str(int(steps[-1])) if steps is not None and len(steps) else "–", str(cfg.train.batch),
                      str(cfg.train.nbs)])
@@ -269,11 +341,11 @@ def table_crosscheck(entries: Mapping[str, Entry]) -> str:
     rows = []
     for name, e in entries.items():
         if not e.ok:
-            rows.append(_missing_row(f"`{name}`", e.why, len(header)))
+            rows.append(_missing_row(_name(name, e), e.why, len(header)))
             continue
         m = e.metrics
         ok = m.get("crosscheck_ok")
-        rows.append([f"`{name}`", _pct(m, "map50"), _pct(m, "coco_map50"), _pct(m, "map50_95"),
+        rows.append([_name(name, e), _pct(m, "map50"), _pct(m, "coco_map50"), _pct(m, "map50_95"),
                      _pct(m, "coco_map50_95"),
                      _fmt(None if num(m.get("crosscheck_diff")) is None else 100 * num(m["crosscheck_diff"]), 2),
                      "yes" if ok else "**NO**", _pct(m, "coco_map50_ignore"), _pct(m, "coco_map50_95_ignore")])
@@ -413,6 +485,23 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "against the moving and the static ground truth separately (COCO AP50; a detection that matches a box of the "
         f"other state is neither a true nor a false positive). {state_line(cfg)}",
         "", table_motion_state(entries, configured), "",
+        "## Found apart from classified: class-agnostic AP (beyond the paper)",
+        "", header_line(ctx), "",
+        "The same predictions with every class merged into one (COCO AP50 and the recall at "
+        "`evaluate.split_recall_conf`, by motion state as above): whether a motion cue helps find targets, whatever "
+        "class the detector gives them. Rows marked *control* are not deployable models: the oracle's mask is the "
+        "ground truth's moving boxes, a ceiling of what a motion cue buys at this budget.",
+        "", table_agnostic(entries, configured), "",
+        "## Mask quality per kind (beyond the paper)",
+        "", header_line(ctx, "none: the paper shows masks, it does not measure them"), "",
+        "The mask MGA reads (4th channel of the packed PNG, set where >= 128) against the ground truth, from stage "
+        "`mask_quality` (`reports/metrics/mask_quality.json`): moving boxes with at least the covered share of their "
+        "pixels set, overall and by their own speed (camera motion removed, px/frame at frame resolution), static "
+        "boxes covered the same way, pixels set outside every box, pixels set in the ghost regions (where a moving "
+        "target was at t-k, mapped into frame t by the masks' homography, and no target is now), and the frames "
+        "whose long reference is missing (no t-k in the sequence or a failed pair: empty long and dual masks). "
+        f"{state_line(cfg)}",
+        "", table_mask_quality(cfg), "",
         "## Inside MGA (beyond the paper)",
         "", header_line(ctx), "",
         "Mean attention A of each MGA layer on the val images: inside moving and static ground-truth boxes, on the "

@@ -45,6 +45,10 @@ def _check_metrics(cfg, m: dict, variant: str) -> dict:
     assert m["boxes_moving"] == 12 and m["boxes_static"] == 12  # the motion state of every box, from the truth
     for k in ("map50_moving", "map50_static", "recall_moving", "recall_static"):
         assert 0 <= m[k] <= 1, k
+    from pipeline.evaluate import AGNOSTIC_KEYS
+
+    for k in AGNOSTIC_KEYS:  # class-agnostic: every class merged, all / moving / static boxes
+        assert 0 <= m[k] <= 1, k
     info = json.loads(contracts.info_path(cfg.evaluate.metrics_dir, variant).read_text())
     assert info["variant"] == variant and info["profile"] == "smoke" and info["imgsz"] == 64 and info["epochs"] == 1
     assert info["motion_state"]["method"] == "truth" and info["seed"] == 0

@@ -76,7 +76,6 @@ def test_hand_computed_quality(tiny):
     _write_kinds(tiny)
     doc = run(tiny)
     assert json.loads(contracts.mask_quality_path(tiny.evaluate.metrics_dir).read_text()) == json.loads(json.dumps(doc))
-    assert doc["method"] == {"train": "truth", "val": "truth"}
     assert set(doc["kinds"]) == {*contracts.PACK_KINDS, "dual_online_cascade"}
     assert set(doc["kinds"]["dual_online_cascade"]) == {"val"}
     dual = doc["kinds"]["dual"]["val"]
@@ -105,7 +104,7 @@ def test_hand_computed_quality(tiny):
 
 
 def test_missing_pack_and_old_state_file_are_clear_errors(tiny):
-    from pipeline.mask_quality import bin_keys, run
+    from pipeline.mask_quality import run
 
     with pytest.raises(DataError, match=r"dvc repro pack@short"):
         run(tiny)
@@ -115,5 +114,6 @@ def test_missing_pack_and_old_state_file_are_clear_errors(tiny):
     f.write_text(json.dumps(doc))
     with pytest.raises(DataError, match="no per-box speeds"):
         run(tiny)
-    assert bin_keys([1.0, 2.0, 4.0]) == [("lt_1", "<1"), ("1_2", "1-2"), ("2_4", "2-4"), ("ge_4", ">=4")]
-    assert bin_keys([0.5]) == [("lt_0p5", "<0.5"), ("ge_0p5", ">=0.5")]
+    assert contracts.speed_bin_keys([1.0, 2.0, 4.0]) == [("lt_1", "<1"), ("1_2", "1-2"), ("2_4", "2-4"),
+                                                         ("ge_4", ">=4")]
+    assert contracts.speed_bin_keys([0.5]) == [("lt_0p5", "<0.5"), ("ge_0p5", ">=0.5")]

@@ -175,3 +175,46 @@ def test_tracking_table(tmp_path, smoke_cfg):
     assert "stale" in next(ln for ln in lines if "`dual_mga`" in ln and "| ByteTrack" in ln)
     assert "not run in this profile" in next(ln for ln in lines if "`rgb`" in ln and "our homography" in ln)
     assert "not run in this profile" in next(ln for ln in lines if "`dual_mga`" in ln and "own GMC" in ln)
+
+
+def test_class_agnostic_table_and_the_oracle_labelled_a_control(tmp_path, smoke_cfg):
+    cfg = smoke_cfg
+    agn = lambda a, m, s: {"map50_agnostic": a, "map50_agnostic_moving": m, "map50_agnostic_static": s,  # noqa: E731
+                           "recall_agnostic_moving": m + 0.1, "recall_agnostic_static": s + 0.1}
+    write_metrics(cfg, {"rgb": fake_metrics("rgb", 0.30, **agn(0.6, 0.5, 0.7)),
+                        "dual_mga_oracle": fake_metrics("dual_mga_oracle", 0.35, mask="oracle",
+                                                        **agn(0.65, 0.62, 0.55))})
+    md = (run(cfg, out_dir=tmp_path)["tables"]).read_text()
+    assert "## Found apart from classified" in md
+    row = next(line for line in md.splitlines() if line.startswith("| `dual_mga_oracle` (control")
+               and "65.0" in line)
+    assert "| 65.0 | +5.0 (seed 0 only) | 62.0 | +12.0 (seed 0 only) | 55.0 | -15.0 (seed 0 only) | 72.0 | 65.0 | 35.0 |" in row
+    # the control is labelled in every table it appears in
+    for line in md.splitlines():
+        if "`dual_mga_oracle`" in line:
+            assert "(control: ceiling, not deployable)" in line, line
+    assert "*mask_quality stage has not run" in md
+
+
+def test_mask_quality_table(tmp_path, smoke_cfg):
+    cfg = smoke_cfg
+    rec = {"frames": 90, "moving_boxes": 400, "moving_covered": 0.15, "moving_mean_cover": 0.13,
+           "speed": {"lt_1": {"boxes": 100, "covered": 0.06, "mean_cover": 0.05},
+                     "1_2": {"boxes": 100, "covered": 0.1, "mean_cover": 0.1},
+                     "2_4": {"boxes": 100, "covered": 0.2, "mean_cover": 0.2},
+                     "ge_4": {"boxes": 100, "covered": None, "mean_cover": None}}, "speed_unknown": 0,
+           "static_boxes": 300, "static_false_motion": 0.0, "static_mean_cover": 0.0, "background_fp": 0.0009,
+           "ghost_short": 0.01, "ghost_long": None, "frames_no_long_ref": 0.1667, "moving_boxes_no_long_ref": 0.17}
+    doc = {"cover": 0.3, "speed_bins": [1.0, 2.0, 4.0], "set_threshold": 128, "intervals": {"short": 1, "long": 5},
+           "kinds": {"dual": {"val": rec}, "oracle": {"val": rec}, "dual_online_cascade": {"val": rec}}}
+    f = contracts.mask_quality_path(cfg.evaluate.metrics_dir)
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(json.dumps(doc))
+    md = (run(cfg, out_dir=tmp_path)["tables"]).read_text()
+    assert "| mask | split | frames | moving boxes | moving covered ≥ 30 % px |" in md
+    assert ("| `dual` | val | 90 | 400 | 15.0 | 13.0 | 6.0 (100) | 10.0 (100) | 20.0 (100) | – (100) | 0.0 | 0.09 "
+            "| 1.0 | – | 16.7 | 17.0 |") in md
+    assert "| `oracle` (sanity row: the true moving boxes) | val |" in md
+    assert "| `dual`, online, long mode `cascade` | val |" in md
+    f.write_text("{}")
+    assert "unreadable" in (run(cfg, out_dir=tmp_path)["tables"]).read_text()
