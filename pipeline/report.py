@@ -583,9 +583,14 @@ def run(cfg: Any, out_dir: str | Path = REPORTS_DIR) -> dict[str, Path]:
     return written
 
 
+def _add_args(parser: Any) -> None:
+    parser.add_argument("--out-dir", dest="out_dir", default=str(REPORTS_DIR),
+                        help="folder of tables.md (default: %(default)s; the budget runs write reports/budget)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point."""
-    return run_stage("pipeline.report", __doc__.split("\n", 1)[0], run, argv)
+    return run_stage("pipeline.report", __doc__.split("\n", 1)[0], run, argv, extra=_add_args)
 
 
 if __name__ == "__main__":
