@@ -76,8 +76,14 @@ def test_smoke_dag_end_to_end(tmp_path):
         for t in params["track"]["trackers"]:
             m = json.loads((repo / "reports/metrics" / f"track_{v}_{t}.json").read_text())
             assert {"hota", "mota", "idf1", "id_switches", "tracker_ms", "frames"} <= set(m), (v, t)
+    quality = json.loads((repo / "reports/metrics/mask_quality.json").read_text())["kinds"]
+    assert {"short", "long", "dual", "oracle"} <= set(quality) and set(quality["dual"]) == {"train", "val"}
+    assert all(f"dual_online_{m}" in quality for m in params["evaluate"]["online_modes"])
+    assert quality["oracle"]["val"]["moving_covered"] > 0.9  # the truth covers the moving boxes it is made of
     tables = (repo / "reports/tables.md").read_text()
     assert "Tracking (beyond the paper)" in tables
+    assert "## Mask quality per kind" in tables and "## Found apart from classified" in tables
+    assert "`dual_mga_oracle` (control: ceiling, not deployable)" in tables
     for heading in ("Table I", "Table II", "Table III"):
         assert heading in tables
     import cv2
