@@ -84,6 +84,8 @@ def test_online_paths_refuse_an_oracle_model(caplog):
         contracts.refuse_oracle("oracle", "track: variant 'dual_mga_oracle'")
     contracts.refuse_oracle("dual", "x")  # every other kind passes
     contracts.refuse_oracle(None, "x")
-    from pipeline.yolo.infer import _recorded_mask_kind
+    from pipeline.yolo.record import InputRecord, RecordError
 
-    assert _recorded_mask_kind("oracle", Path("m.onnx")) == "oracle"  # read back, so that the stream can refuse it
+    assert InputRecord(4, "oracle").mask_kind == "oracle"  # recorded and read back, so that the stream can refuse it
+    with pytest.raises(RecordError, match="mask kind"):
+        InputRecord(4, "truth")
