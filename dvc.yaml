@@ -371,6 +371,7 @@ stages:
       - evaluate.quality_cover
       - evaluate.quality_speed_bins
       - masks.intervals
+      - masks.kinds
       - masks.out_dir
       - train.imgsz
     outs:  # a table read by the report (not a DVC metric: summarize's headline.json is the one)

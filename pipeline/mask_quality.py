@@ -3,9 +3,10 @@
     python -m pipeline.mask_quality [key=value ...]
 
 The detection table says whether a mask helped; this one says what the mask was. For every offline mask kind
-(:data:`pipeline.contracts.PACK_KINDS`: Algorithm 1's short, long and dual, and the oracle as a sanity row) on every
-split of ``data.splits``, and for the online front end's dual masks of each long mode of ``evaluate.online_modes``
-(val), it reads the mask MGA reads, the 4th channel of the packed PNG (``<data.packed_dir>/<kind>/images/<split>/``,
+(:func:`pipeline.contracts.pack_kinds`: every kind of ``masks.kinds``, and the oracle as a sanity row) on every
+split of ``data.splits``, and for the online front end's masks of every kind in each long mode of
+``evaluate.online_modes`` (val; named ``online_<mode>_<kind>``), it reads the mask MGA reads, the 4th channel of the
+packed PNG (``<data.packed_dir>/<kind>/images/<split>/``, ``<data.packed_dir>_online/<mode>/<kind>/images/val/``,
 long side ``train.imgsz``; a pixel is set when it is >= 128, i.e. more than half covered by set frame pixels after
 pack's ``INTER_AREA`` resize), the ground-truth boxes (``tracks.csv``, scaled to the packed size), their motion state
 and own speed (stage motion_state: the synthetic truth, or the tracks and the masks' homographies on real data) and
@@ -55,6 +56,11 @@ log = logging.getLogger("pipeline.mask_quality")
 
 SET_THRESHOLD = 128  # a packed mask pixel more than half covered by set frame pixels (INTER_AREA) counts as set
 ONLINE_SPLIT = "val"  # the online_masks stage packs the val split only
+
+
+def online_name(mode: str, kind: str) -> str:
+    """The key of mask ``kind`` of the online front end in long-interval ``mode``: ``online_<mode>_<kind>``."""
+    return f"online_{mode}_{kind}"
 
 
 def _share(num: float, den: float) -> float | None:
@@ -217,15 +223,16 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     for split in [str(s) for s in cfg.data.splits]:
         truth, method = split_truth(cfg, split)
         log.info("%s: motion state and speeds by %s", split, method)
-        for kind in contracts.PACK_KINDS:
+        for kind in contracts.pack_kinds(cfg):
+            stage = "pack_oracle" if kind == contracts.ORACLE_KIND else f"pack@{kind}"
             doc["kinds"].setdefault(kind, {})[split] = kind_quality(
-                contracts.packed_dir(root, kind), split, truth, cover, edges, f"run `dvc repro pack@{kind}`")
+                contracts.packed_dir(root, kind), split, truth, cover, edges, f"run `dvc repro {stage}`")
         if split == ONLINE_SPLIT:
             for mode in [str(m) for m in ev.online_modes]:
-                name = contracts.online_kind(mode)
-                doc["kinds"].setdefault(name, {})[split] = kind_quality(
-                    contracts.packed_dir(root, name), split, truth, cover, edges,
-                    f"run `dvc repro online_masks@{mode}`")
+                for kind in contracts.mask_kinds(cfg):
+                    doc["kinds"].setdefault(online_name(mode, kind), {})[split] = kind_quality(
+                        contracts.online_packed(root, mode, kind), split, truth, cover, edges,
+                        f"run `dvc repro online_masks@{mode}`")
     out = contracts.mask_quality_path(ev.metrics_dir)
     atomic_write_json(out, doc)
     for kind, by_split in doc["kinds"].items():

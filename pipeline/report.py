@@ -207,8 +207,9 @@ def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
 def _mask_kind_label(kind: str) -> str:
     if kind == contracts.ORACLE_KIND:
         return "`oracle` (sanity row: the true moving boxes)"
-    if kind.startswith("dual_online_"):
-        return f"`dual`, online, long mode `{kind[len('dual_online_'):]}`"
+    if kind.startswith("online_"):  # online_<mode>_<kind> (pipeline.mask_quality: a mode has no underscore)
+        mode, _, k = kind[len("online_"):].partition("_")
+        return f"`{k}`, online, long mode `{mode}`"
     return f"`{kind}`"
 
 

@@ -78,7 +78,7 @@ def test_smoke_dag_end_to_end(tmp_path):
             assert {"hota", "mota", "idf1", "id_switches", "tracker_ms", "frames"} <= set(m), (v, t)
     quality = json.loads((repo / "reports/metrics/mask_quality.json").read_text())["kinds"]
     assert {"short", "long", "dual", "oracle"} <= set(quality) and set(quality["dual"]) == {"train", "val"}
-    assert all(f"dual_online_{m}" in quality for m in params["evaluate"]["online_modes"])
+    assert all(f"online_{m}_dual" in quality for m in params["evaluate"]["online_modes"])
     assert quality["oracle"]["val"]["moving_covered"] > 0.9  # the truth covers the moving boxes it is made of
     tables = (repo / "reports/tables.md").read_text()
     assert "Tracking (beyond the paper)" in tables

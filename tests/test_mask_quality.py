@@ -54,18 +54,20 @@ def _write_kinds(cfg) -> None:
     for split in ("train", "val"):
         for r in contracts.read_manifest(cfg.data.interim_dir, split):
             mov, stat = tracks[(r.sequence, r.frame)]
-            masks = {k: np.zeros((H, W), np.uint8) for k in (*contracts.PACK_KINDS, "dual_online_cascade")}
+            masks = {k: np.zeros((H, W), np.uint8) for k in (*contracts.pack_kinds(cfg), "online")}
             masks["dual"][mov.top:mov.top + 6, mov.left:mov.left + mov.width] = 255
             masks["dual"][0:10, 100:110] = 255
             masks["short"][mov.top:mov.top + mov.height, max(0, mov.left - 8):mov.left + mov.width] = 255
             for b in (mov, stat):
                 masks["long"][b.top:b.top + b.height, b.left:b.left + b.width] = 255
             masks["oracle"][mov.top:mov.top + mov.height, mov.left:mov.left + mov.width] = 255
-            for kind, m in masks.items():
-                if kind == "dual_online_cascade" and split != "val":
-                    continue
-                p = contracts.packed_image(contracts.packed_dir(cfg.data.packed_dir, kind), split,
-                                           contracts.packed_stem(r.sequence, r.frame))
+            stem = contracts.packed_stem(r.sequence, r.frame)
+            folders = [(contracts.packed_dir(cfg.data.packed_dir, k), masks[k]) for k in contracts.pack_kinds(cfg)]
+            if split == "val":  # every kind of the online front end: nothing set
+                folders += [(contracts.online_packed(cfg.data.packed_dir, "cascade", k), masks["online"])
+                            for k in contracts.mask_kinds(cfg)]
+            for folder, m in folders:
+                p = contracts.packed_image(folder, split, stem)
                 p.parent.mkdir(parents=True, exist_ok=True)
                 cv2.imwrite(str(p), np.dstack([np.zeros((H, W, 3), np.uint8), m]))
 
@@ -76,8 +78,9 @@ def test_hand_computed_quality(tiny):
     _write_kinds(tiny)
     doc = run(tiny)
     assert json.loads(contracts.mask_quality_path(tiny.evaluate.metrics_dir).read_text()) == json.loads(json.dumps(doc))
-    assert set(doc["kinds"]) == {*contracts.PACK_KINDS, "dual_online_cascade"}
-    assert set(doc["kinds"]["dual_online_cascade"]) == {"val"}
+    online = [f"online_cascade_{k}" for k in contracts.mask_kinds(tiny)]
+    assert set(doc["kinds"]) == {*contracts.pack_kinds(tiny), *online} and "oracle" in doc["kinds"]
+    assert set(doc["kinds"]["online_cascade_dual"]) == {"val"} and set(doc["kinds"]["dual"]) == {"train", "val"}
     dual = doc["kinds"]["dual"]["val"]
     # exactly half of every moving box (6 of its 12 rows): covered (>= 30 %), mean share 0.5
     assert dual["moving_boxes"] == 12 and dual["moving_covered"] == 1.0 and dual["moving_mean_cover"] == 0.5
@@ -99,7 +102,7 @@ def test_hand_computed_quality(tiny):
     assert long["static_false_motion"] == 1.0 and long["static_mean_cover"] == 1.0 and long["background_fp"] == 0.0
     oracle = doc["kinds"]["oracle"]["train"]
     assert oracle["moving_covered"] == 1.0 and oracle["static_false_motion"] == 0.0 and oracle["background_fp"] == 0.0
-    online = doc["kinds"]["dual_online_cascade"]["val"]
+    online = doc["kinds"]["online_cascade_dual"]["val"]
     assert online["moving_covered"] == 0.0 and online["moving_mean_cover"] == 0.0
 
 

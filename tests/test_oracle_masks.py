@@ -88,4 +88,4 @@ def test_online_paths_refuse_an_oracle_model(caplog):
 
     assert InputRecord(4, "oracle").mask_kind == "oracle"  # recorded and read back, so that the stream can refuse it
     with pytest.raises(RecordError, match="mask kind"):
-        InputRecord(4, "truth")
+        InputRecord(4, "not a name")

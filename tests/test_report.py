@@ -206,7 +206,7 @@ def test_mask_quality_table(tmp_path, smoke_cfg):
            "static_boxes": 300, "static_false_motion": 0.0, "static_mean_cover": 0.0, "background_fp": 0.0009,
            "ghost_short": 0.01, "ghost_long": None, "frames_no_long_ref": 0.1667, "moving_boxes_no_long_ref": 0.17}
     doc = {"cover": 0.3, "speed_bins": [1.0, 2.0, 4.0], "set_threshold": 128, "intervals": {"short": 1, "long": 5},
-           "kinds": {"dual": {"val": rec}, "oracle": {"val": rec}, "dual_online_cascade": {"val": rec}}}
+           "kinds": {"dual": {"val": rec}, "oracle": {"val": rec}, "online_cascade_dual": {"val": rec}}}
     f = contracts.mask_quality_path(cfg.evaluate.metrics_dir)
     f.parent.mkdir(parents=True, exist_ok=True)
     f.write_text(json.dumps(doc))
