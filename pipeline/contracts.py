@@ -89,18 +89,47 @@ def read_truth(raw_dir: str | Path, split: str, seq: str) -> dict[str, Any] | No
 
 
 # ------------------------------------------------------------------------------------------------- manifest
-MANIFEST_COLUMNS: tuple[str, ...] = ("sequence", "frame", "image", "width", "height")
+MANIFEST_COLUMNS: tuple[str, ...] = ("sequence", "frame", "image", "width", "height", "sampled")
+"""``sampled`` is optional when read (a manifest without it has every frame sampled)."""
 
 
 @dataclass(frozen=True)
 class FrameRow:
-    """One frame of a split: sequence name, VisDrone frame number, image path (as in the manifest), size."""
+    """One frame of a split: sequence name, VisDrone frame number, image path (as in the manifest), size, and
+    whether the frame is in the split's sample (``data.sample_every``): only sampled frames get masks and are
+    packed, trained on and scored; every frame stays in the manifest as a reference (t-1, t-5) and for the stages
+    that run over consecutive frames (track, online_masks, latency)."""
 
     sequence: str
     frame: int
     image: str
     width: int
     height: int
+    sampled: bool = True
+
+
+def sample_phase(seed: int, split: str, sequence: str, every: int) -> int:
+    """The sample's phase in ``[0, every)`` for one sequence: drawn from (seed, split, sequence), so that over the
+    sequences every frame position is equally likely to be sampled (systematic sampling with a random start).
+
+    A fixed start would favour or avoid the first frames of every sequence (frames 1..5 have no t-5 reference);
+    a random start keeps their share in the sample what it is in the whole sequence, as on VisDrone-VID."""
+    import hashlib
+
+    if every <= 1:
+        return 0
+    h = hashlib.blake2b(f"{int(seed)}/{split}/{sequence}".encode(), digest_size=8).digest()
+    return int.from_bytes(h, "big") % int(every)
+
+
+def is_sampled(frame: int, phase: int, every: int) -> bool:
+    """Whether VisDrone frame number ``frame`` (1-based) is in a sample of every ``every``-th frame at ``phase``."""
+    return every <= 1 or (int(frame) - 1 - int(phase)) % int(every) == 0
+
+
+def sampled_rows(rows: Iterable[FrameRow]) -> list[FrameRow]:
+    """The sampled frames of a manifest (what is packed, trained on and scored)."""
+    return [r for r in rows if r.sampled]
 
 
 def manifest_path(interim_dir: str | Path, split: str) -> Path:
@@ -120,13 +149,16 @@ def read_manifest(interim_dir: str | Path, split: str) -> list[FrameRow]:
     rows: list[FrameRow] = []
     with path.open(newline="") as fh:
         reader = csv.DictReader(fh)
-        missing = set(MANIFEST_COLUMNS) - set(reader.fieldnames or ())
+        missing = set(MANIFEST_COLUMNS[:-1]) - set(reader.fieldnames or ())
         if missing:
             raise DataError(f"{path}: header {reader.fieldnames} lacks {sorted(missing)}; {INGEST_HINT}")
         for line, row in enumerate(reader, start=2):
             try:
+                flag = row.get("sampled")
+                if flag not in (None, "0", "1"):
+                    raise ValueError(f"sampled is {flag!r}, expected 0 or 1")
                 rows.append(FrameRow(row["sequence"], int(row["frame"]), row["image"], int(row["width"]),
-                                     int(row["height"])))
+                                     int(row["height"]), flag != "0"))
             except (TypeError, ValueError) as exc:
                 raise DataError(f"{path}:{line}: bad row {row} ({exc}); {INGEST_HINT}") from exc
     rows.sort(key=lambda r: (r.sequence, r.frame))
@@ -151,7 +183,7 @@ def manifest_text(rows: Iterable[FrameRow]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(MANIFEST_COLUMNS)
-    w.writerows((r.sequence, r.frame, r.image, r.width, r.height) for r in rows)
+    w.writerows((r.sequence, r.frame, r.image, r.width, r.height, int(r.sampled)) for r in rows)
     return buf.getvalue()
 
 
@@ -478,14 +510,22 @@ def run_dir(models_dir: str | Path, run: str) -> Path:
     return Path(models_dir) / run
 
 
-def weights_path(models_dir: str | Path, run: str, which: str = "best") -> Path:
-    p = run_dir(models_dir, run) / "weights" / f"{which}.pt"
-    return p
+WEIGHTS: tuple[str, ...] = ("last", "best")
+"""The checkpoints of a run (``evaluate.weights``): ``last`` = the final epoch's (EMA) weights, chosen on nothing;
+``best`` = the epoch of the highest val fitness (ultralytics), i.e. selected on the val images."""
 
 
-def require_weights(models_dir: str | Path, run: str) -> Path:
-    """``best.pt`` of ``run`` (DataError naming the stage to run when it is missing)."""
-    p = weights_path(models_dir, run)
+def weights_path(models_dir: str | Path, run: str, which: str) -> Path:
+    """``<run_dir>/weights/<which>.pt`` (``which`` in :data:`WEIGHTS`)."""
+    if which not in WEIGHTS:
+        raise DataError(f"evaluate.weights: {which!r}; expected one of {list(WEIGHTS)}")
+    return run_dir(models_dir, run) / "weights" / f"{which}.pt"
+
+
+def require_weights(models_dir: str | Path, run: str, which: str) -> Path:
+    """The ``which`` checkpoint of ``run`` (``evaluate.weights``: last | best), DataError naming the stage to run
+    when it is missing."""
+    p = weights_path(models_dir, run, which)
     if not p.is_file():
         raise DataError(f"{p}: no trained weights for {run!r}; run `dvc repro train@{run}` first")
     return p

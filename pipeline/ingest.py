@@ -10,9 +10,13 @@ temporary folder and renamed into place; skipped when the folder already exists)
 Output (``data.interim_dir``, built in a temporary folder beside it and renamed into place at the end, so a
 failed run never leaves partial output and the previous output is replaced as a whole):
 
-- ``<split>/manifest.csv``: ``sequence,frame,image,width,height``, sorted by (sequence, frame). ``frame`` is
-  the integer in the file name (gaps are kept), ``image`` a POSIX path relative to the working directory (the
-  repository root), absolute when the frame lies outside it.
+- ``<split>/manifest.csv``: ``sequence,frame,image,width,height,sampled``, sorted by (sequence, frame). ``frame``
+  is the integer in the file name (gaps are kept), ``image`` a POSIX path relative to the working directory (the
+  repository root), absolute when the frame lies outside it. ``sampled`` (1/0) marks every
+  ``data.sample_every[<split>]``-th frame of each sequence, from a phase drawn per sequence from (seed, split,
+  sequence) (:func:`pipeline.contracts.sample_phase`): the frames that get masks and are packed, trained on and
+  scored. Every frame is listed, sampled or not: the masks' t-1 / t-5 references and the stages that run over
+  consecutive frames (track, online_masks, latency) read them.
 - ``<split>/labels/<seq>/<frame:07d>.txt``: YOLO rows ``cls xc yc w h`` (normalised, 6 decimals), one file
   per manifest frame, empty when no box is kept.
 - ``<split>/ignored.json``: ``{seq: {str(frame): [[left, top, width, height], ...]}}``: the ignored regions
@@ -22,8 +26,8 @@ failed run never leaves partial output and the previous output is replaced as a 
 - ``<split>/tracks.csv``: every kept box with its target id (``pipeline.contracts.TRACK_COLUMNS``), per frame
   in label-row order: the ground-truth tracks for tracking evaluation and for the motion state of each box.
 - ``summary.json``: ``{"names": [...], "drop_order": [...], "splits": {split: SUMMARY}}`` where SUMMARY has
-  ``sequences``, ``frames``, ``frames_without_boxes``, ``rows`` (non-blank annotation lines of the ingested
-  sequences), ``kept`` ({class name: n}), ``kept_total``, ``clipped`` (kept boxes changed by clipping),
+  ``sequences``, ``frames``, ``frames_sampled``, ``frames_without_boxes``, ``rows`` (non-blank annotation lines of
+  the ingested sequences), ``kept`` ({class name: n}), ``kept_total``, ``clipped`` (kept boxes changed by clipping),
   ``dropped`` ({reason: n}, reasons in ``drop_order``), ``ignored_regions`` (regions written to ignored.json),
   ``bad_items_total`` and ``bad_items`` (``[{"kind", "file", "line", "message"}]``, at most
   :data:`MAX_BAD_ITEMS_LISTED` listed). Every row is counted exactly once:
@@ -49,14 +53,14 @@ import tempfile
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.archive import safe_extract
-from pipeline.config import DataError, run_stage
+from pipeline.config import ConfigError, DataError, run_stage
 from pipeline.contracts import CLASS_NAMES, FrameRow, TrackBox, split_dirname
 from pipeline.visdrone import (
     DROP_ORDER,
@@ -81,7 +85,8 @@ JPEG_SUFFIXES = (".jpg", ".jpeg")
 CLI_DESCRIPTION = (
     "VisDrone2019-VID folders (or the official zips) in data.raw_dir -> data.interim_dir: per-split manifest.csv, "
     "YOLO labels (categories 1..10 -> classes 0..9), ignored.json (category 0 regions) and summary.json.\n"
-    "Reads data.raw_dir, data.interim_dir, data.splits, data.skip_bad, data.n_jobs (frame-check threads).\n"
+    "Reads seed, data.raw_dir, data.interim_dir, data.splits, data.skip_bad, data.n_jobs (frame-check threads), "
+    "data.sample_every (every k-th frame of a split is sampled: masked, packed, trained on, scored).\n"
     "Drops, in this order: bad_row, bad_frame (only with --skip-bad), category 0, category 11, score 0, "
     "empty after clipping. Bad input fails with a message naming file:line unless --skip-bad."
 )
@@ -234,6 +239,7 @@ class SplitResult:
         return {
             "sequences": c["sequences"],
             "frames": c["frames"],
+            "frames_sampled": c["frames_sampled"],
             "frames_without_boxes": c["frames_without_boxes"],
             "rows": c["rows"],
             "kept": kept,
@@ -276,8 +282,10 @@ def _frame_files(seq_dir: Path, record: _Recorder) -> dict[int, Path]:
     return frames
 
 
-def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> SplitResult:
-    """Ingest one VisDrone2019-VID split folder into memory (nothing is written)."""
+def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1, sample_every: int = 1,
+                 seed: int = 0, split: str = "") -> SplitResult:
+    """Ingest one VisDrone2019-VID split folder into memory (nothing is written); every ``sample_every``-th frame of
+    each sequence is marked sampled (phase from ``seed``, ``split`` and the sequence name)."""
     from joblib import Parallel, delayed
 
     res = SplitResult()
@@ -344,6 +352,7 @@ def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> Sp
         res.counts["sequences"] += 1
         seq_ignored: dict[str, list[list[int]]] = {}
         seq_others: dict[str, list[list[int]]] = {}
+        phase = contracts.sample_phase(seed, split, seq, sample_every)
         for n in sorted(frames):
             if (seq, n) not in sizes:
                 continue
@@ -357,7 +366,9 @@ def ingest_split(split_dir: Path, skip_bad: bool = False, n_jobs: int = 1) -> Sp
             others = others_regions(by_frame.get(n, ()), w, h)
             if others:
                 seq_others[str(n)] = others
-            res.manifest.append(FrameRow(seq, n, relative_posix(frames[n]), w, h))
+            sampled = contracts.is_sampled(n, phase, sample_every)
+            res.counts["frames_sampled"] += sampled
+            res.manifest.append(FrameRow(seq, n, relative_posix(frames[n]), w, h, sampled))
             res.labels[(seq, n)] = format_yolo(lab.boxes)
             res.tracks += [TrackBox(seq, n, tid, cls, x1, y1, x2 - x1, y2 - y1) for tid, cls, x1, y1, x2, y2 in lab.kept]
         res.ignored[seq] = seq_ignored
@@ -402,14 +413,23 @@ def ingest_dataset(
     splits: Sequence[str] = ("train", "val"),
     skip_bad: bool = False,
     n_jobs: int = 1,
+    sample_every: Mapping[str, int] | None = None,
+    seed: int = 0,
 ) -> dict[str, Any]:
     """Ingest ``splits`` of the VisDrone2019-VID data in ``raw_dir`` into ``interim_dir``; returns the summary.
+
+    ``sample_every``: {split: k}, every k-th frame of each sequence is sampled (a split not named: every frame).
 
     All or nothing: on :class:`DataError` nothing is written and an existing ``interim_dir`` is left as it was.
     """
     interim_dir = Path(interim_dir)
     folders = locate_splits(raw_dir, splits)
-    results = {split: ingest_split(folder, skip_bad, n_jobs) for split, folder in folders.items()}
+    every = {split: int((sample_every or {}).get(split, 1)) for split in folders}
+    for split, k in every.items():
+        if k < 1:
+            raise ConfigError(f"data.sample_every.{split}: {k}; expected an integer >= 1 (1 = every frame)")
+    results = {split: ingest_split(folder, skip_bad, n_jobs, every[split], seed, split)
+               for split, folder in folders.items()}
     summary = {
         "names": list(CLASS_NAMES),
         "drop_order": list(DROP_ORDER),
@@ -426,9 +446,9 @@ def ingest_dataset(
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     for split, s in summary["splits"].items():
-        log.info("%s: %d sequences, %d frames, %d of %d rows kept, dropped %s, %d clipped, %d bad items skipped",
-                 split, s["sequences"], s["frames"], s["kept_total"], s["rows"], s["dropped"], s["clipped"],
-                 s["bad_items_total"])
+        log.info("%s: %d sequences, %d frames (%d sampled), %d of %d rows kept, dropped %s, %d clipped, "
+                 "%d bad items skipped", split, s["sequences"], s["frames"], s["frames_sampled"], s["kept_total"],
+                 s["rows"], s["dropped"], s["clipped"], s["bad_items_total"])
     log.info("wrote %s", interim_dir)
     return summary
 
@@ -442,6 +462,8 @@ def run(cfg: Any, skip_bad: bool = False) -> dict[str, Any]:
         splits=list(d.splits),
         skip_bad=bool(skip_bad or d.skip_bad),
         n_jobs=int(d.get("n_jobs", 1) or 1),
+        sample_every=dict(d.get("sample_every") or {}),
+        seed=int(cfg.get("seed", 0) or 0),
     )
 
 

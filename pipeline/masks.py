@@ -4,7 +4,8 @@
     python -m pipeline.masks masks.mode=online masks.out_dir=data/masks_online   # the online front end's masks
     python -m pipeline.masks masks.mode=online masks.online.long_mode=refine masks.out_dir=data/masks_refine
 
-For every frame t of every split (``<data.interim_dir>/<split>/manifest.csv``) and each interval k in
+For every sampled frame t of every split (``<data.interim_dir>/<split>/manifest.csv``, ``sampled=1``: every
+``data.sample_every``-th frame; the other frames are read only as references) and each interval k in
 ``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
 independently (SIFT, ratio test, RANSAC); frame t-k is warped onto t with a valid region, differenced, and the
 short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``), with every other mask kind of the
@@ -31,7 +32,9 @@ works; each combination has its own fingerprint, so give each its own ``masks.ou
 come from :func:`pipeline.frontend_config.make_frontend`.
 
 Work unit: one sequence per job, so each frame's features are computed once and reused for every pair it is in
-(t with t-1 and t-5, and later as the reference of t+1 and t+5). Jobs run with joblib (``masks.n_jobs``,
+(t with t-1 and t-5, and later as the reference of t+1 and t+5). Offline, only the sampled frames and their
+references are read and detected (a mask depends only on t, t-1 and t-5, so it is the same as with every frame
+computed); online, every frame is replayed and the sampled ones are written. Jobs run with joblib (``masks.n_jobs``,
 ``masks.backend``: loky processes by default, threading, or ``dask`` for a Dask distributed cluster at
 ``masks.dask_scheduler``, or a local one on loopback when null). Results are bit-identical for any n_jobs and
 backend: OpenCV is pinned to one thread in every job, keypoints are put in a canonical order, the SIFT matcher
@@ -172,6 +175,8 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     spath = stats_path(job.out_dir, job.split, job.sequence)
     old = _load_stats(spath, fp)
     rows = {r.frame: r for r in job.frames}
+    # Masks are written for the sampled frames only (data.sample_every); their references are read as needed.
+    targets = [t for t, r in rows.items() if r.sampled]
 
     def read(t: int) -> bytes:
         try:
@@ -181,7 +186,9 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
 
     # the digests identify the inputs of every frame; the bytes are not kept (a long 2.7K sequence would not
     # fit in a worker's memory) but read again for the frames that are computed
-    digest = {t: hashlib.blake2b(read(t), digest_size=8).hexdigest() for t in rows}
+    needed = set(rows) if params.mode == "online" else \
+        {u for t in targets for u in (t, t - params.short, t - params.long) if u in rows}
+    digest = {t: hashlib.blake2b(read(t), digest_size=8).hexdigest() for t in sorted(needed)}
 
     def key(t: int) -> str:
         return "|".join([digest[t]] + [digest.get(t - k, "-") for k in (params.short, params.long)])
@@ -191,14 +198,15 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
                 for kind in kinds}
     frames_stats: dict[str, dict] = {}
     pending: list[int] = []
-    for t in rows:
+    for t in targets:
         name = f"{t:07d}.png"
         entry = old.get(str(t))
         if entry is not None and entry.get("key") == key(t) and all(name in existing[k] for k in kinds):
             frames_stats[str(t)] = entry
         else:
             pending.append(t)
-    if params.mode == "online" and pending:
+    replay = params.mode == "online" and bool(pending)
+    if replay:
         pending = list(rows)  # the cascade's state depends on every earlier frame: replay the whole sequence
 
     def write_stats(complete: bool) -> None:
@@ -210,7 +218,7 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     fe = build_frontend(params.frontend, params.mode, stream_id(job.split, job.sequence))
     since_flush = 0
     frame_ms: dict[int, float] = {}
-    hash_ms = 1000.0 * (time.perf_counter() - t_start) / max(1, len(rows))  # the digest pass, spread over frames
+    hash_ms = 1000.0 * (time.perf_counter() - t_start) / max(1, len(targets))  # the digest pass, spread over frames
     for t in pending:
         t_frame = time.perf_counter()
         if params.mode == "offline":  # a resumed run starts mid-sequence: the references' features first
@@ -218,6 +226,8 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
                 if t - k in rows and not fe.has(t - k):
                     fe.observe(_decode(read(t - k), rows[t - k]), t - k)
         res = fe.push(_decode(read(t), rows[t]), t)
+        if not rows[t].sampled:  # an online replay passes through every frame; only sampled ones are written
+            continue
         masks = res.masks
         for kind, mask in masks.items():  # registry order
             atomic_imwrite(mask_path(job.out_dir, kind, job.split, job.sequence, t), mask,
@@ -235,8 +245,9 @@ def process_sequence(job: SeqJob, params: StageParams) -> dict:
     write_stats(True)
     failed_pairs = {kind: sum(1 for s in frames_stats.values() if s[kind]["failed"]
                               and s[kind]["reason"] != "missing_reference") for kind in ("short", "long")}
-    return {"split": job.split, "sequence": job.sequence, "frames": len(rows), "computed": len(pending),
-            "skipped": len(rows) - len(pending), "failed_pairs": failed_pairs,
+    computed = len(frame_ms)
+    return {"split": job.split, "sequence": job.sequence, "frames": len(targets), "computed": computed,
+            "skipped": len(targets) - computed, "failed_pairs": failed_pairs,
             "seconds": round(time.perf_counter() - t_start, 3), "frame_ms": frame_ms}
 
 
@@ -259,7 +270,7 @@ def _prune(out: Path, manifests: dict[str, dict[str, list[FrameRow]]], kinds: Se
                     shutil.rmtree(seq_dir)
                     removed += 1
                     continue
-                want = {f"{r.frame:07d}.png" for r in seqs[seq_dir.name]}
+                want = {f"{r.frame:07d}.png" for r in seqs[seq_dir.name] if r.sampled}
                 for png in seq_dir.glob("*.png"):
                     if png.name not in want:
                         png.unlink()
@@ -379,7 +390,7 @@ def run_jobs(jobs: Sequence[SeqJob], params: StageParams, n_jobs: int, backend: 
 
     # longest sequences first: with few workers the last job decides the wall time
     order = sorted(jobs, key=lambda j: -len(j.frames))
-    total = sum(len(j.frames) for j in order)
+    total = sum(1 for j in order for r in j.frames if r.sampled)
     results: list[dict] = []
     with parallel_backend(backend, n_jobs, scheduler), \
             tqdm(total=total, unit="frame", desc="masks", disable=not progress) as bar:
@@ -391,7 +402,8 @@ def run_jobs(jobs: Sequence[SeqJob], params: StageParams, n_jobs: int, backend: 
 
 
 def run(cfg: DictConfig) -> dict:
-    """The stage: masks for every frame of every split in ``data.splits``; returns the summary and the run's record."""
+    """The stage: masks for every sampled frame of every split in ``data.splits``; returns the summary and the run's
+    record."""
     params = params_from_cfg(cfg)
     out = Path(cfg.masks.out_dir)
     interim = Path(cfg.data.interim_dir)
@@ -400,8 +412,9 @@ def run(cfg: DictConfig) -> dict:
     jobs = [SeqJob(split, seq, tuple(rows), str(work)) for split, seqs in manifests.items()
             for seq, rows in seqs.items()]
     n_jobs = int(cfg.masks.n_jobs)
-    log.info("masks (%s): %d sequences, %d frames, n_jobs=%d, backend=%s, fingerprint %s", params.mode, len(jobs),
-             sum(len(j.frames) for j in jobs), n_jobs, cfg.masks.backend, params.fingerprint()["hash"])
+    log.info("masks (%s): %d sequences, %d sampled frames of %d, n_jobs=%d, backend=%s, fingerprint %s", params.mode,
+             len(jobs), sum(1 for j in jobs for r in j.frames if r.sampled), sum(len(j.frames) for j in jobs), n_jobs,
+             cfg.masks.backend, params.fingerprint()["hash"])
     results = run_jobs(jobs, params, n_jobs, str(cfg.masks.backend), cfg.masks.dask_scheduler)
     removed = _prune(work, manifests, params.kinds)  # after the jobs: a failed run removes nothing
     if removed:

@@ -7,16 +7,17 @@ The paper trains on offline SIFT masks (independent matching per interval) and s
 cascade. This stage replays the exact online front end (:func:`pipeline.frontend_config.make_frontend` with mode
 ``online``, i.e. ``masks.online.*``) frame by frame over every val sequence of the manifest, in frame order (real
 frame numbers: a gap breaks the chain as it would online), once per long-interval mode in
-``evaluate.online_modes``, and packs each frame with :func:`pipeline.contracts.pack_arrays` exactly as pack does
-(same colour bytes, the online mask in channel 4).
+``evaluate.online_modes``, and packs each sampled frame (the frames pack packs: ``data.sample_every``) with
+:func:`pipeline.contracts.pack_arrays` exactly as pack does (same colour bytes, the online mask in channel 4).
 
 Output, per mode and per mask kind of the registry (``masks.kinds``: the front end computes every kind in every
 mode): ``<data.packed_dir>_online/<mode>/<kind>/`` (:func:`pipeline.contracts.online_packed`) with
 ``images/val/*.png``, ``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "kind",
-"frames", "mask_iou" (mean IoU of the online and offline masks of that kind over the frames where either is set),
-"frontend_ms" {"mean", "median"} (this machine), "short_failures", "long_failures"}``. evaluate scores the
-online-mask set of its variant's kind (``map50_online_<mode>``). Each mode's folder is written beside its final
-place and moved in whole.
+"frames" (packed: the sampled val frames), "frames_replayed" (every val frame), "mask_iou" (mean IoU of the online
+and offline masks of that kind over the packed frames where either is set), "frontend_ms" {"mean", "median"} (this
+machine, every replayed frame), "short_failures", "long_failures"}`` (failures over every replayed frame). evaluate
+scores the online-mask set of its variant's kind (``map50_online_<mode>``). Each mode's folder is written beside its
+final place and moved in whole.
 """
 from __future__ import annotations
 
@@ -54,6 +55,7 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
     ious: dict[str, list[float]] = {k: [] for k in kinds}
     ms: list[float] = []
     fails = {"short": 0, "long": 0}
+    packed = 0
     for seq, seq_rows in tqdm(contracts.by_sequence(rows).items(), desc=f"online masks ({mode})", unit="seq",
                               disable=None):
         fe.reset(stream_id(SPLIT, seq))
@@ -67,6 +69,9 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
             ms.append(float(res.timings["total_ms"]))
             fails["short"] += int(not res.short.ok and res.short.reason not in NOT_A_FAILURE)
             fails["long"] += int(not res.long.ok and res.long.reason not in NOT_A_FAILURE)
+            if not r.sampled:  # replayed for the front end's history; only the sampled frames are scored
+                continue
+            packed += 1
             stem = contracts.packed_stem(seq, r.frame)
             label = contracts.labels_path(cfg.data.interim_dir, SPLIT, seq, r.frame)
             for kind in kinds:
@@ -83,7 +88,7 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(label, dst)
     a = np.asarray(ms)
-    common = {"mode": mode, "frames": int(a.size),
+    common = {"mode": mode, "frames": packed, "frames_replayed": int(a.size),
               "frontend_ms": {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)},
               "short_failures": fails["short"], "long_failures": fails["long"]}
     return {k: {**common, "kind": k, "mask_iou": round(float(np.mean(ious[k])), 4) if ious[k] else None}

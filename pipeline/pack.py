@@ -20,7 +20,8 @@ Idempotent and resumable: every file is written atomically; a state file outside
 (``<data.packed_dir>/.pack-state/<kind>.json``) records the pack parameters and each output's source signature (size and
 mtime of frame, mask and label), so an unchanged file is skipped and a killed run continues where it stopped. The
 state lives outside ``<data.packed_dir>/<kind>/`` so that the output's content (and DVC hash) depends only on the data.
-Stale outputs (frames no longer in a manifest) are pruned.
+Stale outputs (frames no longer in a manifest, or no longer sampled) are pruned. Only the manifest's sampled frames
+(``sampled=1``: every ``data.sample_every``-th frame, chosen by ingest) are packed.
 """
 from __future__ import annotations
 
@@ -77,12 +78,13 @@ def _signature(*paths: Path) -> list[list[int]]:
 
 
 def items_of(cfg: DictConfig, split: str, kind: str, root: Path = Path(".")) -> list[Item]:
-    """The frames of ``split`` with their label and ``kind`` mask paths (the manifest parsed by contracts)."""
+    """The sampled frames of ``split`` (``data.sample_every``, marked by ingest) with their label and ``kind`` mask
+    paths (the manifest parsed by contracts): the frames that are trained on and scored."""
     interim, masks = resolve(cfg.data.interim_dir, root), resolve(contracts.mask_root(cfg, kind), root)
     return [Item(split, r.sequence, r.frame, resolve(r.image, root),
                  contracts.labels_path(interim, split, r.sequence, r.frame),
                  contracts.mask_path(masks, kind, split, r.sequence, r.frame), r.width, r.height)
-            for r in contracts.read_manifest(interim, split)]
+            for r in contracts.sampled_rows(contracts.read_manifest(interim, split))]
 
 
 def _pack_one(item: Item, out: Path, imgsz: int) -> None:

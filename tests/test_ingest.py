@@ -105,7 +105,8 @@ def test_layout_manifest_labels(work):
     summary = ingest_dataset("raw", "interim", ["train"])
     out = work / "interim" / "train"
     manifest = read_manifest(out / "manifest.csv")
-    assert list(manifest[0]) == ["sequence", "frame", "image", "width", "height"]
+    assert list(manifest[0]) == ["sequence", "frame", "image", "width", "height", "sampled"]
+    assert {r["sampled"] for r in manifest} == {"1"}  # no data.sample_every: every frame is sampled
     assert [(r["sequence"], int(r["frame"])) for r in manifest] == [("s1", 1), ("s1", 2), ("s1", 3), ("s1", 5),
                                                                     ("s2", 1), ("s2", 2)]
     assert manifest[3]["image"] == "raw/VisDrone2019-VID-train/sequences/s1/0000005.jpg"  # gap kept, relative POSIX
@@ -497,3 +498,60 @@ def test_real_annotations_clipped_to_smaller_frames(work):
     # the real rows of the 2720x1530 sequence on frames of a quarter of the area: many boxes clipped or emptied
     s = _check_real(work, {"uav0000370_00001_v": (1360, 765)})
     assert s["clipped"] > 0 and s["dropped"]["empty"] > 0
+
+
+# ------------------------------------------------------------------------------------------------ sampling
+
+
+def test_sample_every_marks_every_kth_frame_from_a_per_sequence_phase(work):
+    """data.sample_every: every k-th frame of each sequence is sampled, at a phase drawn per (seed, split,
+    sequence); every frame stays in the manifest (the masks' references, tracking)."""
+    from pipeline import contracts
+
+    split_dir = work / "raw" / "VisDrone2019-VID-train"
+    for seq in ("a", "b", "c", "d"):
+        make_seq(split_dir, seq, range(1, 21), size=(16, 16))
+    summary = ingest_dataset("raw", "interim", ["train"], sample_every={"train": 4}, seed=3)
+    rows = contracts.read_manifest(work / "interim", "train")
+    assert len(rows) == 80 and summary["splits"]["train"]["frames"] == 80
+    phases = set()
+    for seq, seq_rows in contracts.by_sequence(rows).items():
+        picked = [r.frame for r in seq_rows if r.sampled]
+        phase = contracts.sample_phase(3, "train", seq, 4)
+        assert picked == list(range(1 + phase, 21, 4))  # every 4th, from the sequence's own phase
+        phases.add(phase)
+    assert summary["splits"]["train"]["frames_sampled"] == sum(r.sampled for r in rows) == 20
+    # the phase depends on the seed and the sequence, not on a fixed start (which would favour or avoid frames 1-5)
+    assert len(phases) > 1
+    assert contracts.sample_phase(3, "train", "a", 1) == 0 and contracts.is_sampled(7, 0, 1)
+
+
+def test_sample_phase_is_uniform_over_sequences():
+    """Over many sequences the phase is near-uniform: the sample keeps each frame position's share (a frame in 1..5
+    is sampled about 5/k of the time per sequence, as its share in the whole sequence)."""
+    from pipeline.contracts import sample_phase
+
+    counts = Counter(sample_phase(0, "train", f"seq{i}", 10) for i in range(5000))
+    assert set(counts) == set(range(10))
+    assert max(counts.values()) / min(counts.values()) < 1.25
+
+
+def test_sample_every_below_one_is_a_config_error(work):
+    from pipeline.config import ConfigError
+
+    make_dataset(work / "raw")
+    with pytest.raises(ConfigError, match=r"data.sample_every.train"):
+        ingest_dataset("raw", "interim", ["train"], sample_every={"train": 0})
+    assert not (work / "interim").exists()
+
+
+def test_manifest_without_sampled_column_reads_as_all_sampled(tmp_path):
+    from pipeline import contracts
+
+    path = contracts.manifest_path(tmp_path, "val")
+    path.parent.mkdir(parents=True)
+    path.write_text("sequence,frame,image,width,height\ns,1,a.jpg,8,8\n")
+    assert [r.sampled for r in contracts.read_manifest(tmp_path, "val")] == [True]
+    path.write_text("sequence,frame,image,width,height,sampled\ns,1,a.jpg,8,8,2\n")
+    with pytest.raises(DataError, match=r"manifest.csv:2: .*sampled"):
+        contracts.read_manifest(tmp_path, "val")

@@ -428,3 +428,44 @@ def test_online_masks_bit_identical_across_jobs(stage, tmp_path):
     cfg.masks.out_dir, cfg.masks.n_jobs = str(tmp_path / "b"), 2
     run(cfg)
     assert snapshot(tmp_path / "a") == snapshot(tmp_path / "b") and snapshot(tmp_path / "a")
+
+
+def _mark_sampled(interim: Path, split: str, keep: set[tuple[str, int]]) -> None:
+    """Rewrite a manifest with ``sampled`` set for the frames in ``keep`` (what ingest does for data.sample_every)."""
+    from pipeline import contracts
+
+    rows = contracts.read_manifest(interim, split)
+    rows = [contracts.FrameRow(r.sequence, r.frame, r.image, r.width, r.height, (r.sequence, r.frame) in keep)
+            for r in rows]
+    contracts.manifest_path(interim, split).write_text(contracts.manifest_text(rows))
+
+
+@pytest.mark.parametrize("mode", ["offline", "online"])
+def test_sampled_frames_only_same_masks_as_all_frames(stage, tmp_path, mode):
+    """data.sample_every: masks are written for the sampled frames only, and they are byte-identical to the masks
+    of the same frames when every frame is computed (the t-1 / t-5 references are read, not dropped)."""
+    cfg, interim, _ = stage
+    cfg.masks.mode = mode
+    cfg.masks.out_dir = str(tmp_path / "all")
+    run(cfg)
+    full = snapshot(Path(cfg.masks.out_dir))
+    full_stats = stats_frames(Path(cfg.masks.out_dir))
+    keep = {("s1", 3), ("s1", 7), ("s1", 8), ("s2", 6)}
+    _mark_sampled(interim, "train", keep)
+    _mark_sampled(interim, "val", {("v1", 6)})
+    cfg.masks.out_dir = str(tmp_path / "sampled")
+    summary = run(cfg)
+    out = Path(cfg.masks.out_dir)
+    assert summary["frames"] == summary["computed"] == 5
+    got = snapshot(out)
+    want = {f"{k}/{split}/{s}/{t:07d}.png" for k in KINDS for split, s, t in
+            [("train", s, t) for s, t in keep] + [("val", "v1", 6)]}
+    assert set(got) == want
+    assert all(got[name] == full[name] for name in got)
+    st = stats_frames(out)
+    assert list(st["stats/train/s1.json"]) == ["3", "7", "8"]
+    assert st["stats/train/s1.json"]["8"]["long"] == full_stats["stats/train/s1.json"]["8"]["long"]
+    # a later change of the sample prunes what is no longer sampled
+    _mark_sampled(interim, "train", {("s1", 8)})
+    run(cfg)
+    assert {n for n in snapshot(out) if "/train/" in n} == {f"{k}/train/s1/0000008.png" for k in KINDS}

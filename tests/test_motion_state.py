@@ -73,3 +73,19 @@ def test_unknown_target_in_truth_is_a_clear_error(tmp_path, smoke_cfg):
     f.write_text(json.dumps(doc))
     with pytest.raises(DataError, match="no truth for target 2"):
         run(cfg)
+
+
+def test_stage_keeps_the_sampled_frames_only(tmp_path, smoke_cfg):
+    """The motion state (and its counts, which the report prints) covers the scored frames: the sampled ones."""
+    from fixtures.tiny import make_tiny_dataset, tiny_cfg
+
+    make_tiny_dataset(tmp_path, imgsz=64)
+    cfg = tiny_cfg(smoke_cfg, tmp_path)
+    rows = contracts.read_manifest(cfg.data.interim_dir, "val")
+    keep = {(r.sequence, r.frame) for r in rows[::3]}
+    rows = [contracts.FrameRow(r.sequence, r.frame, r.image, r.width, r.height, (r.sequence, r.frame) in keep)
+            for r in rows]
+    contracts.manifest_path(cfg.data.interim_dir, "val").write_text(contracts.manifest_text(rows))
+    doc = run(cfg)["val"]
+    assert set(doc["frames"]) == {f"{s}/{t}" for s, t in keep}
+    assert doc["counts"] == {"moving": len(keep), "static": len(keep), "unknown": 0}

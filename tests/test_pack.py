@@ -165,3 +165,25 @@ def test_cli_reports_errors_in_one_line(cfg, tmp_path: Path, caplog: pytest.LogC
     (Path(cfg.masks.out_dir) / "short").mkdir()  # no short masks at all
     assert main(["--params", str(params), "--kind", "short"]) == 2
     assert "motion mask missing" in caplog.text
+
+
+def test_pack_packs_only_the_sampled_frames(cfg, tmp_path: Path):
+    """Only the manifest's sampled frames (data.sample_every) are packed; a frame that stops being sampled is pruned."""
+    from pipeline import contracts
+
+    def mark(split: str, keep: set[int]) -> None:
+        rows = contracts.read_manifest(cfg.data.interim_dir, split)
+        rows = [contracts.FrameRow(r.sequence, r.frame, r.image, r.width, r.height, r.frame in keep) for r in rows]
+        contracts.manifest_path(cfg.data.interim_dir, split).write_text(contracts.manifest_text(rows))
+
+    mark("train", {1, 3})
+    mark("val", {2})
+    out = pack(cfg, "dual", out_root=tmp_path / "packed")
+    names = lambda split: sorted(p.name for p in (out / "images" / split).glob("*.png"))  # noqa: E731
+    assert names("train") == ["seq_train_0000001.png", "seq_train_0000003.png"]
+    assert names("val") == ["seq_val_0000002.png"]
+    assert sorted(p.name for p in (out / "labels" / "train").glob("*.txt")) == ["seq_train_0000001.txt",
+                                                                             "seq_train_0000003.txt"]
+    mark("train", {3})
+    pack(cfg, "dual", out_root=tmp_path / "packed")
+    assert names("train") == ["seq_train_0000003.png"]

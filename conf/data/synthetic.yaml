@@ -4,5 +4,6 @@ raw_dir: data/raw/synthetic  # (str) folder that holds VisDrone2019-VID-{train,v
 interim_dir: data/interim    # (str) ingest output: per-split manifest.csv, labels, tracks.csv, ignored.json, summary.json
 packed_dir: data/packed      # (str) pack output: <packed_dir>/<kind>/{images,labels}/<split>/ and dataset.yaml
 splits: [train, val]         # (list[str]) splits to ingest; each must exist as VisDrone2019-VID-<split>
+sample_every: ${synth.sample_every}  # (dict) {split: k}: ingest marks every k-th frame of each sequence (phase drawn per sequence) as sampled: masked, packed, trained on, scored; the generator's choice for its sequence length (conf/synth/base.yaml says why)
 skip_bad: false              # (bool) true: record bad rows/frames in the summary and skip them instead of failing
 n_jobs: 2                    # (int) threads that check/decode frames in ingest and pack (the JPEG decode releases the GIL)

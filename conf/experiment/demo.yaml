@@ -7,3 +7,5 @@ defaults:
   - override /ablation: demo
 
 profile: demo                  # (str) profile name, written into every info file and table header
+track:                         # (dict) tracking over a fixed contiguous window of every val sequence
+  max_frames: 60               # (int) frames 1-60 of each of the 8 val sequences (2 s; 480 frames per tracker): the whole 300-frame sequences would cost 5x the detector and front-end time for the same targets

@@ -1,26 +1,5 @@
-# Synthetic drone video for the demo profile, in the paper's regime: as in VisDrone-VID, every pedestrian and vehicle
-# of the classes in play is labelled, parked or moving; motion is meant to help the small, blurred and faded moving
-# ones. Each number below is fixed from what VisDrone is like (never tuned towards a variant); the measurements are of
-# 279,556 labelled boxes of 13 VisDrone2019-MOT test-dev sequences (DESIGN.md) and, for motion, of the 4 annotation
-# files in shared/data (a RANSAC homography fitted to the box centres of t-5 and t). The demo trains at imgsz 320, so
-# sizes and speeds are set to VisDrone's *at its processing resolution 640*: here they are at 320 after packing, i.e.
-# twice VisDrone's at this 640x360 frame size (a lower flight over a smaller field of view).
-seed: ${seed}                  # (int) generator seed (defaults to the project seed)
-out_dir: data/raw/synthetic    # (str) written as <out_dir>/VisDrone2019-VID-{train,val}/{sequences,annotations,homographies,truth}
-width: 640                     # (int) frame width in pixels
-height: 360                    # (int) frame height in pixels
-frames: 30                     # (int) frames per sequence (numbered 1..frames, as in VisDrone)
-train_sequences: 6             # (int) sequences in the train split
-val_sequences: 3               # (int) sequences in the val split
-targets: [5, 10]               # (list[int]) labelled moving targets per sequence (min, max): ~15 boxes per frame with the static ones, the density of VisDrone's denser sequences at 320
-static_targets: [5, 10]        # (list[int]) labelled static targets per sequence (min, max): VisDrone has ~49 % static boxes (< 0.5 px/frame at native size)
-clutter: [0, 0]                # (list[int]) unlabelled static look-alikes per sequence (min, max): none (every target is labelled)
-classes: [1, 2, 4, 5, 6, 10]   # (list[int]) VisDrone categories in play: pedestrian, people, car, van, truck, motor = 95 % of VisDrone's boxes
-target_size: [26, 160]         # (list[float]) target long side in pixels (min, max): box sqrt(area) at 320 p10/p50/p90 11/15/32 px, 53 % < 16 px, 90 % < 32 px (VisDrone at 640: 9/16/34, 51 %, 88 %)
-speed: [0.6, 8.0]              # (list[float]) target speed in px/frame (min, max): movers' own speed at 320 p10/p50/p90 0.36/0.69/2.7 (VisDrone at 640: 0.29/0.69/2.8)
-motion_blur: 0.5               # (float) exposure as a fraction of the frame interval (1/60 s at 30 fps, common in dim light): movers are smeared along their path
-low_contrast: 0.25             # (float) fraction of objects (moving and static alike) rendered faded into the ground (dark cars on asphalt, grey roofs)
-jpeg_quality: 90               # (int) JPEG quality of the written frames
-noise_sigma: 2.0               # (float) std of additive Gaussian sensor noise (grey levels)
-flicker: 0.04                  # (float) max relative brightness change per frame
-jitter_px: 2.0                 # (float) std of the high-frequency camera jitter in pixels
+# Synthetic drone video for the demo profile: the paper's regime, exactly base.yaml (its comments give the reasons
+# for every number: sizes, speeds and density from VisDrone, long sequences sampled every k-th frame).
+defaults:
+  - base
+  - _self_
