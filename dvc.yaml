@@ -36,8 +36,10 @@ stages:
       - data.interim_dir
       - data.n_jobs
       - data.raw_dir
+      - data.sample_every
       - data.skip_bad
       - data.splits
+      - seed
     outs:
       - ${data.interim_dir}
 
@@ -285,7 +287,7 @@ stages:
         - pipeline/yolo/trainer.py
         - pipeline/yolo/validate.py
         - pipeline/yolo/yolov8n-mga.yaml
-        - ${train.out_dir}/${key}/weights/best.pt
+        - ${train.out_dir}/${key}/weights/${evaluate.weights}.pt
         - ${train.out_dir}/${key}/data.yaml
         - ${data.packed_dir}    # every mask kind's packed set (as train)
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
@@ -305,6 +307,7 @@ stages:
         - evaluate.qualitative_conf
         - evaluate.qualitative_frames
         - evaluate.split_recall_conf
+        - evaluate.weights
         - masks.intervals.long
         - profile
         - train.batch
@@ -403,7 +406,7 @@ stages:
       - pipeline/yolo/trainer.py
       - pipeline/yolo/validate.py
       - pipeline/yolo/yolov8n-mga.yaml
-      - ${train.out_dir}/${item.variant}/weights/best.pt
+      - ${train.out_dir}/${item.variant}/weights/${evaluate.weights}.pt
       - ${train.out_dir}/${item.variant}/data.yaml
       - ${data.packed_dir}_online/${item.mode}   # every kind's online val set of that mode
     params:
@@ -421,6 +424,7 @@ stages:
       - evaluate.qualitative_conf
       - evaluate.qualitative_frames
       - evaluate.split_recall_conf
+      - evaluate.weights
       - masks.intervals.long
       - profile
       - train.batch
@@ -456,13 +460,14 @@ stages:
         - pipeline/yolo/record.py
         - pipeline/yolo/yolov8n-mga.yaml
         # the parity inputs are the run's val images (data.yaml -> <data.packed_dir>/<mask>/images/val); they are
-        # covered through best.pt: train@<variant> depends on the packed data
-        - ${train.out_dir}/${item}/weights/best.pt
+        # covered through the weights: train@<variant> depends on the packed data
+        - ${train.out_dir}/${item}/weights/${evaluate.weights}.pt
         - ${train.out_dir}/${item}/data.yaml
       params:
         - evaluate.conf
         - evaluate.iou
         - evaluate.max_det
+        - evaluate.weights
         - export.dynamic
         - export.opset
         - export.out_dir
@@ -579,7 +584,7 @@ stages:
       - pipeline/yolo/record.py
       - pipeline/yolo/track.py
       - pipeline/yolo/yolov8n-mga.yaml
-      - ${train.out_dir}/${item.variant}/weights/best.pt
+      - ${train.out_dir}/${item.variant}/weights/${evaluate.weights}.pt
       - ${data.interim_dir}   # val manifest, tracks.csv (ground-truth ids), ignored.json, others.json
       - ${data.raw_dir}       # the val frames
     params:
@@ -587,6 +592,7 @@ stages:
       - data.raw_dir
       - data.source
       - evaluate.metrics_dir
+      - evaluate.weights
       - masks.blur_ksize
       - masks.close_ksize
       - masks.features

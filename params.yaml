@@ -6,6 +6,9 @@ data:
   splits:
   - train
   - val
+  sample_every:
+    train: 15
+    val: 20
   skip_bad: false
   n_jobs: 2
 synth:
@@ -13,15 +16,18 @@ synth:
   out_dir: data/raw/synthetic
   width: 640
   height: 360
-  frames: 30
-  train_sequences: 6
-  val_sequences: 3
+  frames: 300
+  train_sequences: 9
+  val_sequences: 8
+  sample_every:
+    train: 15
+    val: 20
   targets:
-  - 5
   - 10
+  - 20
   static_targets:
-  - 5
-  - 10
+  - 20
+  - 40
   clutter:
   - 0
   - 0
@@ -215,6 +221,7 @@ ablation:
       variant: dual_mga_uniform_pad
       seed: 0
 evaluate:
+  weights: last
   conf: 0.001
   iou: 0.7
   max_det: 1000
@@ -268,7 +275,7 @@ track:
   iou: 0.7
   max_det: 300
   device: cpu
-  max_frames: 0
+  max_frames: 60
   classes:
   - 0
   - 3

@@ -3,7 +3,8 @@
     python -m pipeline.evaluate --run dual_mga_s1 [evaluate.max_det=500 ...]      # --variant is the same option
     python -m pipeline.evaluate --run dual_mga --online cascade   # the same model on the online masks' val set
 
-Reads ``<train.out_dir>/<run>/weights/best.pt``, the run's dataset yaml (``data.yaml``: channels and ``pad_fill``)
+Reads ``<train.out_dir>/<run>/weights/<evaluate.weights>.pt`` (``last``: no selection; ``best``: chosen on val),
+the run's dataset yaml (``data.yaml``: channels and ``pad_fill``)
 and the motion state of every val box (stage motion_state), and writes (paths: :mod:`pipeline.contracts`)
 
 - ``<evaluate.metrics_dir>/<run>.json``: numbers only (keys :data:`METRIC_KEYS`, plus ``mga_attention`` for MGA
@@ -151,7 +152,7 @@ def load(cfg: Any, variant: str) -> tuple[Any, Any, Path, dict[str, Any]]:
     from pipeline.yolo.validate import load_model
 
     v = run_spec(cfg, variant).variant
-    weights = contracts.require_weights(cfg.train.out_dir, variant)
+    weights = contracts.require_weights(cfg.train.out_dir, variant, str(cfg.evaluate.weights))
     data_yaml = contracts.run_data_yaml(cfg.train.out_dir, variant)
     data = contracts.read_data_yaml(data_yaml)
     if int(data.get("channels", v.channels)) != int(v.channels):
@@ -288,7 +289,7 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         "arch": str(v.arch), "mask": str(v.mask), "channels": channels, "fusion": str(v.fusion),
         "pad": str(v.pad), "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})", "profile": str(cfg.profile),
         "epochs": int(cfg.train.epochs), "imgsz": imgsz, "batch": batch, "hardware": hardware_string(device),
-        "weights": str(contracts.weights_path(cfg.train.out_dir, variant)), "conf": op[0], "iou": op[1],
+        "weights": str(contracts.weights_path(cfg.train.out_dir, variant, str(ev.weights))), "conf": op[0], "iou": op[1],
         "max_det": op[2], "crosscheck_tol": float(ev.crosscheck_tol), "ignored_gt_removed": gt_removed,
         "ignored_dt_removed": dt_removed, "speed_ms": val.speed,
     }

@@ -3,7 +3,8 @@
     python -m pipeline.export --variant dual_mga [key=value ...]
     python -m pipeline.export                      # every variant in export.variants
 
-Input: ``<train.out_dir>/<variant>/weights/best.pt`` and the val images of the run's dataset yaml
+Input: ``<train.out_dir>/<variant>/weights/<evaluate.weights>.pt`` (the checkpoint evaluate scores) and the val
+images of the run's dataset yaml
 (``<train.out_dir>/<variant>/data.yaml``, :func:`pipeline.contracts.run_val_images`).
 
 Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved into place whole):
@@ -210,7 +211,7 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     atol = float((v.get("export") or {}).get("parity_atol", e.parity_atol))
     atol_key = f"ablation.variants.{spec.variant_name}.export.parity_atol" if "parity_atol" in (v.get("export") or {}) \
         else "export.parity_atol"
-    weights = contracts.require_weights(cfg.train.out_dir, name)
+    weights = contracts.require_weights(cfg.train.out_dir, name, str(cfg.evaluate.weights))
     imgsz = int(cfg.train.imgsz)
     set_torch_threads(os.cpu_count() or 1)
     out = Path(e.out_dir) / name

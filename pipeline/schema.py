@@ -20,6 +20,7 @@ class DataConf:
     interim_dir: str = MISSING
     packed_dir: str = MISSING
     splits: List[str] = MISSING
+    sample_every: Dict[str, int] = MISSING
     skip_bad: bool = MISSING
     n_jobs: int = MISSING
 
@@ -33,6 +34,7 @@ class SynthConf:
     frames: int = MISSING
     train_sequences: int = MISSING
     val_sequences: int = MISSING
+    sample_every: Dict[str, int] = MISSING
     targets: List[int] = MISSING
     clutter: List[int] = MISSING
     classes: List[int] = MISSING
@@ -144,6 +146,7 @@ class AblationConf:
 
 @dataclass
 class EvaluateConf:
+    weights: str = MISSING
     conf: float = MISSING
     iou: float = MISSING
     max_det: int = MISSING
@@ -224,6 +227,7 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "ablation.variants.*.fusion": ("none", "mga", "concat"),
     "ablation.variants.*.pad": ("channel_aware", "uniform"),
     "ablation.variants.*.init": ("default", "identity"),
+    "evaluate.weights": ("last", "best"),
     "evaluate.online_modes.*": ("cascade", "direct", "refine"),
     "track.trackers.*": ("bytetrack", "botsort_own_gmc", "botsort"),
     "track.classes.*": tuple(range(10)),

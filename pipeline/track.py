@@ -4,7 +4,8 @@
 
 Beyond the paper (its future work). For every val sequence of ``<data.interim_dir>/val/manifest.csv`` in frame
 order, the online front end is replayed frame by frame exactly as the stream runs it (:mod:`pipeline.runtime`,
-one stage after the other), the variant's detector (``<train.out_dir>/<variant>/weights/best.pt``, the seed-0 run)
+one stage after the other), the variant's detector (``<train.out_dir>/<variant>/weights/<evaluate.weights>.pt``, the
+seed-0 run)
 gets the mask of its kind when it takes 4 channels, and ultralytics' tracker ``<tracker>`` (:mod:`pipeline.yolo.track`:
 ``bytetrack``, ``botsort_own_gmc`` = BoT-SORT with its own sparse-optical-flow GMC, ``botsort`` = BoT-SORT with our
 H(t, t-1) as its GMC) links the detections (``track.conf`` floor, ultralytics' `yolo track` default 0.1). For a
@@ -61,7 +62,7 @@ def _regions(ign: dict, oth: dict, seq: str, frame: int) -> list[list[float]]:
 
 def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> dict[str, Any]:
     """Track ``variant``'s detections with ``tracker`` over the val sequences; write and return the metrics.
-    ``detector``: an already loaded detector instead of the variant's ``best.pt`` (tests)."""
+    ``detector``: an already loaded detector instead of the variant's checkpoint (tests)."""
     from pipeline.yolo.infer import WeightsError, load_detector
     from pipeline.yolo.track import TRACKERS, Tracker
 
@@ -70,7 +71,7 @@ def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> di
     t = cfg.track
     v = get_variant(cfg, variant)
     if detector is None:
-        weights = contracts.require_weights(cfg.train.out_dir, variant)
+        weights = contracts.require_weights(cfg.train.out_dir, variant, str(cfg.evaluate.weights))
         try:
             det = load_detector(weights, device=str(t.device))
         except WeightsError as exc:

@@ -1,4 +1,5 @@
 # Evaluation on the val split (ultralytics validator with the channel-aware letterbox) + COCO cross-check.
+weights: last                  # (str) last | best: the checkpoint scored, exported, timed and tracked. last = the final epoch's, selected on nothing, so no reported number is chosen on the images it is reported on (demo, smoke); best = the epoch of the highest val fitness, the paper's protocol (selected and reported on val)
 conf: 0.001                    # (float) confidence floor of the predictions scored (standard mAP protocol)
 iou: 0.7                       # (float) NMS IoU threshold
 max_det: 1000                  # (int) detections kept per image (also the COCO maxDets); explicit: VisDrone frames are dense

@@ -9,3 +9,5 @@ profile: paper                 # (str) profile name, written into every info fil
 masks:                         # (dict) the paper's online front end
   online:                      # (dict) see conf/masks/default.yaml
     long_mode: cascade         # (str) the paper's homography cascade (Sec. III-E), whatever the demo default is
+evaluate:                      # (dict) the paper's protocol
+  weights: best                # (str) best.pt, the epoch of the highest val mAP, scored on that same val split (as the paper reports); the demo reports last.pt

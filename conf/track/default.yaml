@@ -1,6 +1,6 @@
 # Tracking downstream of the detector (beyond the paper: its future work). Stage track@<variant>-<tracker>:
 # ultralytics' trackers over the val sequences, scored with TrackEval under the VisDrone-MOT toolkit's rules.
-variants: [rgb, dual_mga]      # (list[str]) detectors tracked: the seed-0 runs <train.out_dir>/<variant>/weights/best.pt
+variants: [rgb, dual_mga]      # (list[str]) detectors tracked: the seed-0 runs <train.out_dir>/<variant>/weights/<evaluate.weights>.pt
 trackers: [bytetrack, botsort_own_gmc, botsort]  # (list[str]) bytetrack | botsort_own_gmc (BoT-SORT's own sparse optical flow) | botsort (our H(t, t-1) as its GMC)
 conf: 0.1                      # (float) detector confidence floor fed to the trackers (ultralytics' `yolo track` default)
 iou: 0.7                       # (float) NMS IoU of the detector
