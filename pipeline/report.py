@@ -89,7 +89,8 @@ def header_line(ctx: Mapping[str, str], what: str = "accuracy") -> str:
         " **Not VisDrone-VID: these numbers show the pipeline working on this data and are not comparable "
         "with the paper's.**")
     return (f"> **This run**: dataset {ctx['dataset']}, profile `{ctx['profile']}`, epochs {ctx['epochs']}, "
-            f"imgsz {ctx['imgsz']}, training device `{ctx['device']}`, evaluated on {ctx['hardware']}.{warn}  \n"
+            f"imgsz {ctx['imgsz']}, training device `{ctx['device']}`, evaluated on {ctx['hardware']}"
+            f"{', checkpoint ' + ctx['checkpoint'] if ctx.get('checkpoint') else ''}.{warn}  \n"
             f"> **Paper** ({what}): {paper.SETUP_LINE}.")
 
 

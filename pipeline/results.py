@@ -166,7 +166,15 @@ def run_context(cfg: Any, entries: Mapping[str, Entry]) -> dict[str, str]:
         "imgsz": str(cfg.train.imgsz),
         "hardware": "; ".join(hw),
         "device": str(cfg.train.device),
+        "checkpoint": CHECKPOINT_TEXT.get(str(cfg.evaluate.weights), str(cfg.evaluate.weights)),
     }
+
+
+CHECKPOINT_TEXT = {
+    "last": "`last.pt` (the final epoch: no checkpoint selected on the images it is scored on)",
+    "best": "`best.pt` (the epoch of the highest val fitness, scored on that same val split: the paper's protocol)",
+}
+"""How the tables name the scored checkpoint (``evaluate.weights``)."""
 
 
 def subtitle(ctx: Mapping[str, str]) -> str:

@@ -96,7 +96,7 @@ def build_env(root: Path) -> DictConfig:
         model = build_model(v, nc=len(CLASS_NAMES), mga_hidden=int(cfg.model.mga_hidden))
         model.names = {i: f"class{i}" for i in range(len(CLASS_NAMES))}
         run = Path(cfg.train.out_dir) / name
-        save_checkpoint(model, run / "weights" / "best.pt", IMGSZ)
+        save_checkpoint(model, run / "weights" / f"{cfg.evaluate.weights}.pt", IMGSZ)  # the checkpoint export reads
         (run / "data.yaml").write_text(
             f"path: {root / 'packed' / 'dual'}\ntrain: images/val\nval: images/val\nchannels: {v.channels}\n")
     (root / "done").write_text("ok\n")

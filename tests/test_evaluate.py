@@ -141,7 +141,7 @@ def _untrained_run(cfg, run: str, images: int) -> None:
     v = OmegaConf.to_container(cfg.ablation.variants[cfg.ablation.runs[run].variant])
     model = build_model(v, nc=10)
     model.names = {i: f"c{i}" for i in range(10)}
-    weights = contracts.weights_path(cfg.train.out_dir, run)
+    weights = contracts.weights_path(cfg.train.out_dir, run, str(cfg.evaluate.weights))
     weights.parent.mkdir(parents=True)
     torch.save({"epoch": -1, "model": copy.deepcopy(model).half(), "ema": None,
                 "train_args": {"imgsz": 64, "task": "detect"}, "version": __version__}, weights)
@@ -165,3 +165,23 @@ def test_dual_model_on_colour_images_is_one_line(tmp_path, smoke_cfg, monkeypatc
     errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
     assert len(errors) == 1 and "\n" not in errors[0], errors
     assert errors[0].startswith(str(tmp_path)) and "a.png: a 3-channel image" in errors[0] and "reads 4" in errors[0]
+
+
+def test_weights_choice_names_the_checkpoint(tmp_path):
+    """evaluate.weights picks the checkpoint every consumer loads: last (no selection) or best (selected on val)."""
+    from pipeline.config import DataError
+
+    (tmp_path / "r" / "weights").mkdir(parents=True)
+    (tmp_path / "r" / "weights" / "last.pt").write_bytes(b"x")
+    assert contracts.require_weights(tmp_path, "r", "last") == tmp_path / "r" / "weights" / "last.pt"
+    with pytest.raises(DataError, match=r"best\.pt: no trained weights"):
+        contracts.require_weights(tmp_path, "r", "best")
+    with pytest.raises(DataError, match=r"evaluate.weights: 'final'"):
+        contracts.require_weights(tmp_path, "r", "final")
+
+
+@pytest.mark.parametrize("profile, which", [("demo", "last"), ("smoke", "last"), ("paper", "best")])
+def test_profiles_report_their_protocol_checkpoint(profile, which):
+    from conftest import composed
+
+    assert composed(f"experiment={profile}").evaluate.weights == which

@@ -36,8 +36,9 @@ def test_onnx_parity(cfg, name: str, channels: int) -> None:
     for f in ("model.pt", "model.onnx"):
         det = load_detector(out / f)
         assert (det.channels, list(det.pad_fill), det.imgsz) == (channels, fill, (IMGSZ, IMGSZ)), f
-    # the train stage's folder is left alone (ultralytics would write best.onnx next to best.pt)
-    assert sorted(x.name for x in (Path(cfg.train.out_dir) / name / "weights").iterdir()) == ["best.pt"]
+    # the train stage's folder is left alone (ultralytics would write last.onnx next to last.pt)
+    assert cfg.evaluate.weights == "last"  # smoke (and demo): the final epoch's checkpoint, not one selected on val
+    assert sorted(x.name for x in (Path(cfg.train.out_dir) / name / "weights").iterdir()) == ["last.pt"]
 
 
 def test_onnx_and_torch_detect_the_same_boxes_in_frame_coordinates(cfg) -> None:

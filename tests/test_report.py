@@ -61,6 +61,7 @@ def test_report_from_hand_made_metrics(tmp_path, smoke_cfg):
     # every table carries this run's protocol and the paper's
     assert md.count("> **This run**: dataset synthetic (") >= 5
     assert md.count("profile `smoke`, epochs 1, imgsz 128, training device `cpu`, evaluated on Test CPU") >= 5
+    assert md.count("torch device cpu, checkpoint `last.pt` (the final epoch: no checkpoint selected") >= 5  # evaluate.weights
     assert "Not VisDrone-VID" in md and paper.SETUP_LINE in md
     # the paper's own numbers, beside ours
     for row in paper.TABLE1.values():
