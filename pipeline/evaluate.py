@@ -289,8 +289,8 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         "arch": str(v.arch), "mask": str(v.mask), "channels": channels, "fusion": str(v.fusion),
         "pad": str(v.pad), "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})", "profile": str(cfg.profile),
         "epochs": int(cfg.train.epochs), "imgsz": imgsz, "batch": batch, "hardware": hardware_string(device),
-        "weights": str(contracts.weights_path(cfg.train.out_dir, variant, str(ev.weights))), "conf": op[0], "iou": op[1],
-        "max_det": op[2], "crosscheck_tol": float(ev.crosscheck_tol), "ignored_gt_removed": gt_removed,
+        "weights": str(contracts.weights_path(cfg.train.out_dir, variant, str(ev.weights))), "conf": op[0],
+        "iou": op[1], "max_det": op[2], "crosscheck_tol": float(ev.crosscheck_tol), "ignored_gt_removed": gt_removed,
         "ignored_dt_removed": dt_removed, "speed_ms": val.speed,
     }
     d = ev.metrics_dir
