@@ -26,9 +26,9 @@ train_sequences: 9             # (int) sequences in the train split
 val_sequences: 8               # (int) sequences in the val split: more sequences, more distinct targets scored (not more frames of the same ones)
 sample_every:                  # (dict) every k-th frame of a split is masked, packed, trained on and scored (data.sample_every reads it); all frames are kept as references and for tracking
   train: 15                    # (int) train: 9 sequences x 300 / 15 = 180 images, 23 batches of 8 per epoch, as with the earlier 6 x 30 frames (the optimiser steps of the demo's budget)
-  val: 20                      # (int) val: 8 x 300 / 20 = 120 images (evaluation cost near the earlier 90); frames 20 apart (0.7 s) are near-independent views
-targets: [10, 20]              # (list[int]) labelled moving targets per sequence (min, max): over 300 frames targets enter and leave the view; ~8.5 in view per frame, ~17 boxes per frame with the static ones (the density of VisDrone's denser sequences at 320)
-static_targets: [20, 40]       # (list[int]) labelled static targets per sequence (min, max): the camera drifts past them, ~8.5 in view per frame; VisDrone has ~49 % static boxes (< 0.5 px/frame at native size)
+  val: 20                      # (int) val: 8 x 300 / 20 = 120 images, frames 0.7 s apart (evaluation cost 1.3x the earlier 90 images, for 8 sequences' targets instead of 3)
+targets: [10, 20]              # (list[int]) labelled moving targets per sequence (min, max): over 300 frames targets enter and leave the view; 8.4 in view per sampled frame (seed 0), 16.7 boxes per frame with the static ones (the density of VisDrone's denser sequences at 320)
+static_targets: [20, 40]       # (list[int]) labelled static targets per sequence (min, max): the camera drifts past them, 8.4 in view per sampled frame (seed 0: 50 % of the boxes); VisDrone has ~49 % static boxes (< 0.5 px/frame at native size)
 clutter: [0, 0]                # (list[int]) unlabelled static look-alikes per sequence (min, max): none (every target is labelled)
 classes: [1, 2, 4, 5, 6, 10]   # (list[int]) VisDrone categories in play: pedestrian, people, car, van, truck, motor = 95 % of VisDrone's boxes
 target_size: [26, 160]         # (list[float]) target long side in pixels (min, max): box sqrt(area) at 320 p10/p50/p90 11/15/32 px, 53 % < 16 px, 90 % < 32 px (VisDrone at 640: 9/16/34, 51 %, 88 %)
