@@ -646,6 +646,7 @@ stages:
       - evaluate.metrics_dir
       - evaluate.motion_state_dir
       - evaluate.online_modes
+      - evaluate.weights
       - export.latency_dir
       - masks.online.features
       - masks.online.long_mode
@@ -689,6 +690,7 @@ stages:
       - evaluate.online_modes
       - evaluate.qualitative_conf
       - evaluate.qualitative_match_iou
+      - evaluate.weights
       - masks.intervals
       - masks.kinds
       - masks.out_dir

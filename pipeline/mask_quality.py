@@ -164,7 +164,7 @@ def split_truth(cfg: DictConfig, split: str) -> tuple[list[FrameTruth], str]:
         stats[seq] = json.loads(f.read_text()).get("frames", {}) if f.is_file() else {}
     frames_of = {seq: {r.frame for r in rs} for seq, rs in contracts.by_sequence(rows).items()}
     out = []
-    for r in rows:
+    for r in contracts.sampled_rows(rows):  # the frames with masks (data.sample_every); t-k may be unsampled
         key = f"{r.sequence}/{r.frame}"
         boxes = tracks.get((r.sequence, r.frame), [])
         states, speeds = doc["frames"].get(key, []), doc["speeds"].get(key, [])

@@ -4,8 +4,8 @@
 
 The paper's claim is that motion helps the small and dynamic targets; checking it needs every labelled box marked
 moving or static. Reads ``<interim>/<split>/tracks.csv`` (every kept box with its target id, in label-row order)
-and writes, for the sampled frames of the manifest (``data.sample_every``: the scored ones),
-``<evaluate.motion_state_dir>/<split>.json`` (:func:`pipeline.contracts.read_motion_state`)::
+and writes ``<evaluate.motion_state_dir>/<split>.json`` (:func:`pipeline.contracts.read_motion_state`; ``counts`` and
+``estimate_agreement`` over the sampled frames of the manifest, ``data.sample_every``: the scored ones)::
 
     {"split", "method": "truth" | "homography", "threshold_px_per_frame", "interval",
      "frames": {"<seq>/<frame>": [1 | 0 | -1 per label row]},     # moving | static | unknown
@@ -151,21 +151,21 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             f = contracts.mask_stats_path(cfg.masks.out_dir, split, seq)
             if f.is_file():
                 stats[seq] = json.loads(f.read_text()).get("frames", {})
-        # every box's track is read (the t-k box of a sampled frame may be unsampled); the states are kept for
-        # the sampled frames only (data.sample_every): those that are scored, counted and reported
+        # every frame gets its states (mask_quality's ghosts look at t-k, which may be unsampled); the counts and
+        # the agreement are over the sampled frames (data.sample_every): those that are scored and reported
         sampled = {(r.sequence, r.frame) for r in contracts.sampled_rows(contracts.read_manifest(cfg.data.interim_dir,
                                                                                                   split))}
-        keep = lambda d: None if d is None else {key: v for key, v in d.items() if key in sampled}  # noqa: E731
-        est_speeds = keep(estimate_speeds(tracks, stats, k))
+        est_speeds = estimate_speeds(tracks, stats, k)
         estimate = {key: [UNKNOWN if v is None else MOVING if v > thr else STATIC for v in sp]
                     for key, sp in est_speeds.items()}
-        truth = keep(truth_states(tracks, cfg.data.raw_dir, split))
+        truth = truth_states(tracks, cfg.data.raw_dir, split)
         chosen, method = (truth, "truth") if truth is not None else (estimate, "homography")
-        speeds = keep(truth_speeds(tracks, cfg.data.raw_dir, split)) if truth is not None else est_speeds
-        flat = [s for v in chosen.values() for s in v]
+        speeds = truth_speeds(tracks, cfg.data.raw_dir, split) if truth is not None else est_speeds
+        flat = [s for key, v in chosen.items() if key in sampled for s in v]
         agree = None
         if truth is not None:
-            pairs = [(a, b) for key in truth for a, b in zip(truth[key], estimate[key]) if b != UNKNOWN]
+            pairs = [(a, b) for key in truth if key in sampled for a, b in zip(truth[key], estimate[key])
+                     if b != UNKNOWN]
             agree = round(float(np.mean([a == b for a, b in pairs])), 4) if pairs else None
         doc = {"split": split, "method": method, "threshold_px_per_frame": thr, "interval": k,
                "counts": {"moving": flat.count(MOVING), "static": flat.count(STATIC), "unknown": flat.count(UNKNOWN)},

@@ -4,8 +4,8 @@
 
 What a correct and complete "where it moves" cue buys MGA at this budget: the ceiling of any motion mask, NOT a
 deployable model (there is no ground truth online: the stream, tracking, latency and online-mask paths refuse it,
-:func:`pipeline.contracts.refuse_oracle`). For every frame of every split in ``data.splits`` the boxes that the
-motion_state stage marks moving (the synthetic truth, or on real data the tracks and the masks' homographies) are
+:func:`pipeline.contracts.refuse_oracle`). For every sampled frame (``data.sample_every``) of every split in
+``data.splits`` the boxes that the motion_state stage marks moving (the synthetic truth, or on real data the tracks and the masks' homographies) are
 rasterised as 255 on a zero mask at the frame's size; static and unknown boxes stay 0.
 
 Reads ``<data.interim_dir>/<split>/manifest.csv`` and ``tracks.csv`` (the boxes in label-row order, frame pixels) and
@@ -50,7 +50,7 @@ def rasterise(boxes: Sequence[contracts.TrackBox], states: Sequence[int], height
 def oracle_split(cfg: DictConfig, split: str) -> dict[str, int]:
     """Write the oracle masks of ``split``; returns counts (frames, frames with a moving box, moving boxes)."""
     interim, out_root = cfg.data.interim_dir, contracts.mask_root(cfg, ORACLE_KIND)
-    rows = contracts.read_manifest(interim, split)
+    rows = contracts.sampled_rows(contracts.read_manifest(interim, split))  # the frames pack packs (data.sample_every)
     tracks = contracts.read_tracks(interim, split)
     doc = contracts.read_motion_state(cfg.evaluate.motion_state_dir, split)
     state_file = contracts.motion_state_path(cfg.evaluate.motion_state_dir, split)

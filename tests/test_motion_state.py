@@ -76,7 +76,8 @@ def test_unknown_target_in_truth_is_a_clear_error(tmp_path, smoke_cfg):
 
 
 def test_stage_keeps_the_sampled_frames_only(tmp_path, smoke_cfg):
-    """The motion state (and its counts, which the report prints) covers the scored frames: the sampled ones."""
+    """The counts (which the report prints) cover the scored frames, the sampled ones; every frame keeps its states
+    (mask_quality reads the states at t-k)."""
     from fixtures.tiny import make_tiny_dataset, tiny_cfg
 
     make_tiny_dataset(tmp_path, imgsz=64)
@@ -87,5 +88,5 @@ def test_stage_keeps_the_sampled_frames_only(tmp_path, smoke_cfg):
             for r in rows]
     contracts.manifest_path(cfg.data.interim_dir, "val").write_text(contracts.manifest_text(rows))
     doc = run(cfg)["val"]
-    assert set(doc["frames"]) == {f"{s}/{t}" for s, t in keep}
+    assert set(doc["frames"]) == {f"{r.sequence}/{r.frame}" for r in rows} and len(keep) < len(rows)
     assert doc["counts"] == {"moving": len(keep), "static": len(keep), "unknown": 0}
