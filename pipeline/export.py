@@ -35,7 +35,8 @@ pixels and class scores) must be <= ``export.parity_atol``, and after NMS (at th
 ``evaluate.conf``/``iou``/``max_det`` and at the deployment one ``export.predict_conf``/``predict_max_det``) both must
 give the same detections: one-to-one matches with the same class and IoU >= ``export.parity_match_iou``, except
 ``borderline`` ones, whose score lies within the frame's measured raw score difference of the conf threshold or of
-the ``max_det`` cut (either side of the cut is then right). The TensorRT engine (FP16) is compared too, for the
+the ``max_det`` cut, or whose overlap with a kept box of its class lies within the measured box difference of the NMS
+threshold (either side of the cut is then right). The TensorRT engine (FP16) is compared too, for the
 record only (FP16 does not meet an FP32 tolerance).
 """
 from __future__ import annotations
@@ -102,14 +103,47 @@ def borderline(score: float, conf: float, max_det: int, other: Any, tol: float) 
     return len(other) >= max_det and float(score) <= float(np.min(other.scores)) + tol
 
 
-def agreement(da: Any, db: Any, op: tuple[float, float, int], match_iou: float, tol: float) -> tuple[int, int]:
+def _iou_range(a: np.ndarray, b: np.ndarray, eps: float) -> tuple[float, float]:
+    """Bounds of the IoU of xyxy boxes ``a`` and ``b`` when every corner may move by up to ``eps`` px."""
+    def area(x: np.ndarray) -> float:
+        return float(max(0.0, x[2] - x[0]) * max(0.0, x[3] - x[1]))
+
+    def inter(x: np.ndarray, y: np.ndarray) -> float:
+        return area(np.array([max(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), min(x[3], y[3])]))
+
+    e = np.array([-eps, -eps, eps, eps])
+    ga, gb, sa, sb = a + e, b + e, a - e, b - e  # grown and shrunk
+    i_max, i_min = inter(ga, gb), inter(sa, sb)
+    u_min = max(area(sa), area(sb), area(sa) + area(sb) - i_max)
+    u_max = area(ga) + area(gb) - i_min
+    return (i_min / u_max if u_max > 0 else 0.0), (min(1.0, i_max / u_min) if u_min > 0 else 1.0)
+
+
+def nms_borderline(own: Any, i: int, iou: float, tol: float, eps: float) -> bool:
+    """Whether detection ``i`` of ``own`` may be missing from the other runtime because of NMS: it overlaps a kept
+    detection of the same class with at least its score (within ``tol``) by an IoU that corners moved by ``eps``
+    (the measured box difference) can carry across the NMS threshold ``iou``."""
+    for k in range(len(own)):
+        if k != i and own.classes[k] == own.classes[i] and float(own.scores[k]) >= float(own.scores[i]) - tol:
+            lo, hi = _iou_range(own.boxes[i].astype(np.float64), own.boxes[k].astype(np.float64), eps)
+            if lo <= iou < hi:
+                return True
+    return False
+
+
+def agreement(da: Any, db: Any, op: tuple[float, float, int], match_iou: float, tol: float,
+              eps: float = 0.0) -> tuple[int, int]:
     """(matched, borderline) of two runtimes' detections of one frame at operating point ``op``: one-to-one
-    matches (same class, IoU >= ``match_iou``), and the unmatched ones that :func:`borderline` excuses."""
-    conf, _, max_det = op
+    matches (same class, IoU >= ``match_iou``), and the unmatched ones that :func:`borderline` (a score at the conf
+    or max_det cut, within ``tol``) or :func:`nms_borderline` (an overlap at the NMS threshold, within box
+    movements of ``eps``) excuses."""
+    conf, iou, max_det = op
     pairs = _pairs(da, db, match_iou)
-    left = ([float(s) for i, s in enumerate(da.scores) if i not in {p[0] for p in pairs}], db)
-    right = ([float(s) for j, s in enumerate(db.scores) if j not in {p[1] for p in pairs}], da)
-    excused = sum(borderline(s, conf, max_det, other, tol) for scores, other in (left, right) for s in scores)
+    excused = 0
+    for own, other, side in ((da, db, 0), (db, da, 1)):
+        for i in sorted(set(range(len(own))) - {p[side] for p in pairs}):
+            excused += bool(borderline(float(own.scores[i]), conf, max_det, other, tol)
+                            or nms_borderline(own, i, iou, tol, eps))
     return len(pairs), int(excused)
 
 
@@ -123,9 +157,12 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
     (same class, IoU >= ``match_iou``) instead of row by row.
 
     Detections agree when every detection has a partner, except those whose score lies within the frame's measured
-    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`): within the tolerance
-    either side of a cut is right, so exact set equality there would fail correct exports (issue 21.5).
+    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`), or whose overlap with a
+    kept box lies within the measured box difference of the NMS threshold (:func:`nms_borderline`): within the
+    tolerance either side of a cut is right, so exact set equality there would fail correct exports (issue 21.5).
     """
+    from pipeline.yolo.infer import MAX_WH
+
     d_box = d_cls = 0.0
     counts = {op: [0, 0, 0, 0] for op in ops}  # ref, other, matched, borderline
     for frame, mask in inputs:
@@ -136,17 +173,20 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
         (ba, sa), (bb, sb) = ref.parts(ya), other.parts(yb)
         if ref.head == "yolo":
             frame_cls = float(np.abs(sa.astype(np.float64) - sb).max()) if sa.size else 0.0
-            d_box = max(d_box, float(np.abs(ba.astype(np.float64) - bb).max()))
+            frame_box = float(np.abs(ba.astype(np.float64) - bb).max()) if ba.size else 0.0
+            # a corner moves by up to |dcx| + |dw| / 2; NMS adds class offsets in float32, which rounds at their ulp
+            eps = 1.5 * frame_box + float(np.spacing(np.float32(MAX_WH * max(1, sa.shape[-1]))))
         else:
-            frame_cls = 0.0
+            frame_cls = frame_box = 0.0
             da, db = ref.decode(ya, *ops[0]), other.decode(yb, *ops[0])
             for i, j in greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes):
-                d_box = max(d_box, float(np.abs(da.boxes[i].astype(np.float64) - db.boxes[j]).max()))
+                frame_box = max(frame_box, float(np.abs(da.boxes[i].astype(np.float64) - db.boxes[j]).max()))
                 frame_cls = max(frame_cls, abs(float(da.scores[i]) - float(db.scores[j])))
-        d_cls = max(d_cls, frame_cls)
+            eps = frame_box  # no NMS in RT-DETR's decoder: eps is not used by its cuts
+        d_cls, d_box = max(d_cls, frame_cls), max(d_box, frame_box)
         for op in ops:
             da, db = ref.decode(ya, *op), other.decode(yb, *op)
-            matched, excused = agreement(da, db, op, match_iou, frame_cls)
+            matched, excused = agreement(da, db, op, match_iou, frame_cls, eps)
             c = counts[op]
             c[0] += len(da)
             c[1] += len(db)

@@ -210,3 +210,10 @@ def test_parity_tolerates_scores_at_the_threshold_and_the_max_det_cut() -> None:
     b = _raw([(10, 10, 0, 0.9), (20, 50, 1, 0.5 - eps)])
     r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
     assert r["nms"][0]["borderline"] == 0 and not r["detections_match"]
+    # NMS at iou 0.7: two boxes whose IoU sits at the threshold, one runtime keeps both and the other one (the
+    # boxes moved by 1e-4 px); the tolerance is the measured box difference (the moved box above is not excused)
+    a = _raw([(20, 20, 0, 0.9), (20 + 8 * 0.3 / 1.7 + 1e-4, 20, 0, 0.8)])  # IoU just below 0.7: both kept
+    b = _raw([(20, 20, 0, 0.9), (20 + 8 * 0.3 / 1.7 - 1e-4, 20, 0, 0.8)])  # just above: the second suppressed
+    r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
+    assert r["nms"][0]["one"] == 2 and r["nms"][0]["other"] == 1, r["nms"]
+    assert r["nms"][0]["borderline"] == 1 and r["detections_match"]
