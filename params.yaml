@@ -72,12 +72,11 @@ masks:
   - short
   - long
   - dual
-  - dual_hyst
+  - dual_close
   warmup: longest
   kind_params:
-    dual_hyst:
-      low: 0.7
-      close_ksize: 7
+    dual_close:
+      close_ksize: 15
   n_jobs: 2
   backend: loky
   dask_scheduler: null
@@ -162,6 +161,12 @@ ablation:
       channels: 4
       fusion: mga
       pad: channel_aware
+    dual_mga_close:
+      arch: yolov8n
+      mask: dual_close
+      channels: 4
+      fusion: mga
+      pad: channel_aware
   runs:
     rgb:
       variant: rgb
@@ -220,6 +225,9 @@ ablation:
     dual_mga_uniform_pad:
       variant: dual_mga_uniform_pad
       seed: 0
+    dual_mga_close:
+      variant: dual_mga_close
+      seed: 0
 evaluate:
   weights: last
   conf: 0.001
@@ -234,6 +242,7 @@ evaluate:
   split_recall_conf: 0.25
   online_variants:
   - dual_mga
+  - dual_mga_close
   online_modes:
   - cascade
   - direct

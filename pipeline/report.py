@@ -301,14 +301,14 @@ MODE_NOTES = {"cascade": "paper: homography cascade", "direct": "t-5 matched dir
 
 
 def table_asymmetric(entries: Mapping[str, Entry], modes: Sequence[str], features: str = "orb",
-                     serving: str | None = None) -> str:
-    """The asymmetric training/inference paradigm: ours scored with the offline SIFT val masks it was trained on,
-    and with the online front end's masks (detector ``features``), one row per long-interval mode; ``serving``
-    (``masks.online.long_mode``) is marked as the mode the stream and latency stages use."""
-    header = ["Val masks of `dual_mga`", "mAP50 % (ours)", "mAP50-95 % (ours)", "P % (ours)", "R % (ours)",
+                     serving: str | None = None, variant: str = "dual_mga") -> str:
+    """The asymmetric training/inference paradigm: ``variant`` scored with the offline SIFT val masks it was trained
+    on, and with the online front end's masks of its kind (detector ``features``), one row per long-interval mode;
+    ``serving`` (``masks.online.long_mode``) is marked as the mode the stream and latency stages use."""
+    header = [f"Val masks of `{variant}`", "mAP50 % (ours)", "mAP50-95 % (ours)", "P % (ours)", "R % (ours)",
               "mask IoU vs offline (ours)", "front end ms/frame (ours)", "paper"]
-    e = entries.get("dual_mga")
-    p = paper.TABLE1["dual_mga"]
+    e = entries.get(variant)
+    p = paper.TABLE1.get(variant, paper.TABLE1["dual_mga"])
     labels = [f"online {features.upper()}, long mode `{mode}`"
               + " (" + "; ".join(x for x in (MODE_NOTES.get(mode, ""), "serving default" if mode == serving else "")
                                  if x) + ")"
@@ -316,15 +316,16 @@ def table_asymmetric(entries: Mapping[str, Entry], modes: Sequence[str], feature
     if e is None or not e.ok:
         why = e.why if e is not None else "not run in this profile"
         return _table(header, [["offline SIFT, independent matching", f"*{why}*", "", "", "", "", "",
-                                f"{p.map50:.1f} / {p.map50_95:.1f}"]]
+                                f"{p.map50:.1f} / {p.map50_95:.1f}" if variant in paper.TABLE1 else "beyond the paper"]]
                       + [[lab, f"*{why}*", "", "", "", "", "", "not measured"] for lab in labels])
     m = e.metrics
     rows = [["offline SIFT, independent matching (training masks)", _pct(m, "map50"), _pct(m, "map50_95"),
-             _pct(m, "precision"), _pct(m, "recall"), "1 (reference)", "", f"{p.map50:.1f} / {p.map50_95:.1f}"]]
+             _pct(m, "precision"), _pct(m, "recall"), "1 (reference)", "",
+             f"{p.map50:.1f} / {p.map50_95:.1f}" if variant in paper.TABLE1 else "beyond the paper"]]
     for mode, lab in zip(modes, labels):
         k = f"map50_online_{mode}"
         if num(m.get(k)) is None:
-            rows.append([lab, "*not measured (dual_mga not in evaluate.online_variants)*", "", "", "", "", "",
+            rows.append([lab, f"*not measured ({variant} not in evaluate.online_variants)*", "", "", "", "", "",
                          "not measured"])
             continue
         d = 100 * (num(m[k]) - num(m["map50"]))
@@ -519,6 +520,10 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "`docs/online-frontend.md`).",
         "", table_asymmetric(entries, [str(x) for x in cfg.evaluate.online_modes], str(cfg.masks.online.features),
                              str(cfg.masks.online.long_mode)), "",
+        # every other online variant (a mask kind beyond the paper's: the online front end computes every kind)
+        *[x for v in cfg.evaluate.online_variants if str(v) != "dual_mga"
+          for x in (table_asymmetric(entries, [str(m) for m in cfg.evaluate.online_modes],
+                                     str(cfg.masks.online.features), str(cfg.masks.online.long_mode), str(v)), "")],
         "## Metric cross-check (ultralytics vs faster-coco-eval)",
         "", header_line(ctx), "",
         "Same predictions, two scorers; neither ignores anything (a detection in a VisDrone ignored region is a "

@@ -1,8 +1,9 @@
 # Ablation variants of paper Tables II and III (every profile trains them; see demo/smoke/paper for the runs).
 # Keys of a variant:
 #   arch:     ultralytics model it is built from (yolov8n | yolov8s | yolo11n | rtdetr-l), from scratch
-#   mask:     packed dataset it reads (<data.packed_dir>/<mask>): short | long | dual | oracle (the ground-truth
-#             moving boxes rasterised, stage oracle_masks: a control, not deployable; online paths refuse it)
+#   mask:     packed dataset it reads (<data.packed_dir>/<mask>): a kind of masks.kinds (short | long | dual | ...)
+#             or oracle (the ground-truth moving boxes rasterised, stage oracle_masks: a control, not deployable;
+#             online paths refuse it)
 #   channels: 3 = colour only (the motion channel of the packed PNG is not read) | 4 = colour + motion
 #   fusion:   none | mga (MGA at P3/P4/P5, backbone sees colour only) | concat (mask as 4th input channel)
 #   pad:      channel_aware (fill 114 colour, 0 motion) | uniform (114 everywhere, stock ultralytics)
@@ -18,3 +19,4 @@ variants:             # (dict[str, variant]) name -> variant
   dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # (variant) Table III
   dual_mga_identity_init: {arch: yolov8n, mask: dual, channels: 4, fusion: mga,   pad: channel_aware, init: identity}  # (variant) ours, A = 0.02 at the start (the paper's "A ~ 0 in static regions")
   dual_mga_oracle:      {arch: yolov8n, mask: oracle, channels: 4, fusion: mga,   pad: channel_aware}  # (variant) control, NOT deployable: MGA fed the true moving boxes (train and val), the ceiling of a motion cue at this budget
+  dual_mga_close:       {arch: yolov8n, mask: dual_close, channels: 4, fusion: mga, pad: channel_aware}  # (variant) beyond the paper: ours on the fused kind dual_close (issue 19)

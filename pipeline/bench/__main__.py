@@ -18,6 +18,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     m.add_argument("--real-sequences", type=int, default=None,
                    help="real-texture sequences (default: pipeline.bench.real_texture.DEFAULTS; 0 skips it)")
     m.add_argument("--real-frames", type=int, default=None, help="frames per real-texture sequence")
+    m.add_argument("--only", choices=["kinds"], default=None,
+                   help="rerun one section into the existing motion.json (kinds: every mask kind vs ground truth)")
     st = sub.add_parser("stream", help="the pipelined stream against the sequential one (issue 10)")
     st.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     st.add_argument("--frames", type=int, default=48, help="synthetic frames per run (default: %(default)s)")
@@ -48,9 +50,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except ConfigError as exc:
         parser.exit(2, f"error: {exc}\n")
     if args.what == "motion":
-        from pipeline.bench.motion import bench_motion
+        from pipeline.bench.motion import bench_motion, update_kinds
 
-        bench_motion(cfg, Path(args.out), args.frames, args.real_sequences, args.real_frames)
+        if args.only == "kinds":
+            update_kinds(cfg, Path(args.out), args.real_sequences, args.real_frames)
+        else:
+            bench_motion(cfg, Path(args.out), args.frames, args.real_sequences, args.real_frames)
     elif args.what == "loader":
         from pipeline.bench.loader import bench_loader
 

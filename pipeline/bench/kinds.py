@@ -106,12 +106,25 @@ def _closing(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     return x.zeros() if seeds is None else _close(seeds, x, int(c["close_ksize"]))
 
 
+def hysteresis_fuse(ds_img: np.ndarray, dl_img: np.ndarray, params: Any, low: float, close_ksize: int,
+                    seeds: np.ndarray) -> np.ndarray:
+    """The connected parts of the weak extent {blur(Delta_s) > low*tau_s AND Delta_l > low*tau_l} that hold a seed
+    pixel, OR the seeds, then closed with ``close_ksize``."""
+    k = int(params.blur_ksize)
+    weak = (cv2.GaussianBlur(ds_img, (k, k), 0) > low * float(params.tau_s)) & (dl_img > low * float(params.tau_l))
+    return _close_k(_components_with_seeds(weak.astype(np.uint8), seeds), params, close_ksize)
+
+
+def _close_k(m: np.ndarray, params: Any, k: int) -> np.ndarray:
+    return cv2.morphologyEx(m, cv2.MORPH_CLOSE, params.kernel(int(k)))
+
+
 def _hyst(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
-    """Hysteresis on the differences (the registered ``dual_hyst`` with other settings)."""
+    """Hysteresis on the differences, seeded by the AND."""
     dl_img, _, seeds = _seeds(x, bool(c["warm"]))
     if seeds is None:
         return x.zeros()
-    return K.hysteresis_fuse(x.diff_short, dl_img, x.params, float(c["low"]), int(c["close_ksize"]), seeds)
+    return hysteresis_fuse(x.diff_short, dl_img, x.params, float(c["low"]), int(c["close_ksize"]), seeds)
 
 
 def _long_near_short(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -123,11 +136,41 @@ def _long_near_short(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     return _close(cv2.bitwise_and(d_l, near), x, x.params.close_ksize)
 
 
+def fill_holes(m: np.ndarray) -> np.ndarray:
+    """``m`` with every hole (background not connected to the image border) filled."""
+    h, w = m.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = m
+    reach = pad.copy()
+    cv2.floodFill(reach, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 255)
+    return cv2.bitwise_or(m, cv2.bitwise_not(reach[1:-1, 1:-1]))
+
+
+def hulls(m: np.ndarray) -> np.ndarray:
+    """Each connected part of ``m`` replaced by its convex hull."""
+    out = np.zeros_like(m)
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    for c in contours:
+        cv2.drawContours(out, [cv2.convexHull(c)], -1, 255, -1)
+    return out
+
+
+def _close_fill(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    """Close(AND) with ``close_ksize``, then holes filled (``fill``) or each part's convex hull (``hull``)."""
+    _, _, seeds = _seeds(x, bool(c["warm"]))
+    if seeds is None:
+        return x.zeros()
+    m = _close(seeds, x, int(c["close_ksize"]))
+    return hulls(m) if c["shape"] == "hull" else fill_holes(m)
+
+
 CANDIDATES: dict[str, tuple[K.KindFn, dict[str, Any], str]] = {
     "cand_recon": (_recon, {"warm": False}, "reconstruction of the AND through D_s OR D_l"),
     "cand_recon_long": (_recon_long, {"warm": False}, "reconstruction of the AND through D_l"),
     "cand_geodesic3": (_geodesic, {"warm": False, "radius": 3}, "the AND grown <= 3 px inside D_s OR D_l"),
     "cand_close11": (_closing, {"warm": False, "close_ksize": 11}, "Close(AND) with an 11 px kernel"),
+    "cand_close11_warm": (_closing, {"warm": True, "close_ksize": 11}, "Close(AND) 11 px, warm-up"),
+    "cand_hyst07": (_hyst, {"warm": True, "low": 0.7, "close_ksize": 7}, "hysteresis 0.7, warm-up"),
     "cand_hyst07_nowarm": (_hyst, {"warm": False, "low": 0.7, "close_ksize": 7},
                            "hysteresis 0.7, no warm-up"),
     "cand_hyst05": (_hyst, {"warm": True, "low": 0.5, "close_ksize": 7}, "hysteresis 0.5, warm-up"),
@@ -135,6 +178,14 @@ CANDIDATES: dict[str, tuple[K.KindFn, dict[str, Any], str]] = {
                             "hysteresis 0.7, 11 px closing, warm-up"),
     "cand_dual_warm": (_closing, {"warm": True, "close_ksize": 7}, "the AND with the warm-up only"),
     "cand_long_near_short5": (_long_near_short, {"warm": False, "radius": 5}, "D_l within 5 px of D_s"),
+    "cand_close15_nowarm": (_closing, {"warm": False, "close_ksize": 15}, "Close(AND) 15 px, no warm-up"),
+    "cand_close21": (_closing, {"warm": True, "close_ksize": 21}, "Close(AND) 21 px, warm-up"),
+    "cand_close11_fill": (_close_fill, {"warm": True, "close_ksize": 11, "shape": "fill"},
+                          "Close(AND) 11 px, holes filled, warm-up"),
+    "cand_close11_hull": (_close_fill, {"warm": True, "close_ksize": 11, "shape": "hull"},
+                          "Close(AND) 11 px, convex hull of each part, warm-up"),
+    "cand_close15_hull": (_close_fill, {"warm": True, "close_ksize": 15, "shape": "hull"},
+                          "Close(AND) 15 px, convex hull of each part, warm-up"),
 }
 
 
@@ -364,6 +415,7 @@ def bench_kinds(cfg: Any, sequences: Optional[int] = None, frames: Optional[int]
         doc["synthetic"] = run_synthetic(cfg, names, synthetic_sequences)
         doc.update(run_real_texture(cfg, names, rt.DEFAULTS["sequences"] if sequences is None else int(sequences),
                                     rt.DEFAULTS["frames"] if frames is None else int(frames)))
+        doc["real_texture_setup"] = doc.pop("setup", {})
     doc["verdict"] = judge(doc, names)
     doc["seconds"] = time.perf_counter() - t0
     return doc
@@ -384,14 +436,15 @@ def markdown(doc: dict[str, Any]) -> list[str]:
         return L + [f"Skipped: {doc.get('skipped', 'not run')}"]
     syn, real, true = doc.get("synthetic", {}), doc.get("real_texture", {}), doc.get("real_texture_true_h", {})
     st = syn.get("setup", {})
-    L += [f"Measured {doc.get('date', '')} on {doc.get('machine', 'this machine')} (shared CPUs; the ms are the kind's "
-          "own compute per frame, comparable within this run only). Offline front end (SIFT, independent matching: "
+    L += [f"Measured {doc.get('date', '')} on {doc.get('machine', 'this machine')}; the ms are the kind's own compute "
+          "per frame (median), comparable within this run only. Offline front end (SIFT, independent matching: "
           f"the training masks), warm-up `{doc.get('warmup')}`. Cover30: share of moving boxes with >= 30 % of their "
           "pixels set; false bg: set pixels outside every mover's box at t..t-5 (grown 7 px) / those pixels; ratios "
           "to the paper's AND (`dual`) of the same source. Synthetic: the demo's synth profile "
           f"({len(st.get('sequences', []))} sequences x {st.get('frames_per_sequence')} frames "
           f"{st.get('frame_size', ['?', '?'])[0]}x{st.get('frame_size', ['?', '?'])[1]}), every frame. Real texture: "
-          f"{real.get('setup', {}).get('sequences', '?')} sequences x {real.get('setup', {}).get('frames', '?')} "
+          f"{doc.get('real_texture_setup', {}).get('sequences', '?')} sequences x "
+          f"{doc.get('real_texture_setup', {}).get('frames', '?')} "
           "frames of pipeline.bench.real_texture, frames with a t-5 reference (warm-up frames 2-5 in the last "
           "columns). Goal: false bg <= 2x the AND's with cover30 >= 2x the AND's (synthetic) and >= 1.5x (real "
           "texture).", "",

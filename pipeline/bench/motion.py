@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import subprocess
 import sys
 import tempfile
@@ -297,12 +298,44 @@ def markdown(doc: dict) -> list[str]:
         from pipeline.bench.real_texture import markdown as real_texture_markdown
 
         L += [""] + real_texture_markdown(doc["real_texture"], doc["real_texture_goal"])
+    if "mask_kinds" in doc:  # every mask kind against ground truth (pipeline/bench/kinds.py)
+        from pipeline.bench.kinds import markdown as kinds_markdown
+
+        L += [""] + kinds_markdown(doc["mask_kinds"])
     if "stream" in doc:  # pipelined stream (pipeline/bench/stream.py)
         from pipeline.bench.stream import markdown_lines
 
         L += [""] + markdown_lines(doc["stream"])
     L += ["", "## Notes", ""] + [f"- {n}" for n in doc["notes"]]
     return L
+
+
+def bench_kinds_section(cfg: Any, real_sequences: Optional[int] = None,
+                        real_frames_per_seq: Optional[int] = None) -> dict:
+    """The ``mask_kinds`` section (:mod:`pipeline.bench.kinds`), with its own date and machine: it may be rerun
+    alone (``--only kinds``) into an existing motion.json."""
+    from pipeline.bench.kinds import bench_kinds
+
+    m = machine(opencv=cv2.__version__)
+    doc = bench_kinds(cfg, real_sequences, real_frames_per_seq)
+    m["loadavg_1min_end"] = os.getloadavg()[0]
+    doc["date"], doc["machine"] = m["date"], (f"{m['cpu']} ({m['cpus']} logical CPUs, load average "
+                                              f"{m['loadavg_1min_start']:.1f} -> {m['loadavg_1min_end']:.1f})")
+    return doc
+
+
+def update_kinds(cfg: Any, out_dir: Path, real_sequences: Optional[int] = None,
+                 real_frames_per_seq: Optional[int] = None) -> dict:
+    """Rerun only the mask-kinds section into ``out_dir/motion.json`` (the other sections stay as they were
+    measured) and rewrite ``motion.md``."""
+    from pipeline.io import atomic_write_json
+
+    path = out_dir / "motion.json"
+    doc = json.loads(path.read_text())
+    doc["mask_kinds"] = bench_kinds_section(cfg, real_sequences, real_frames_per_seq)
+    atomic_write_json(path, doc)
+    write_markdown(doc, out_dir / "motion.md")
+    return doc
 
 
 def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Optional[int] = None,
@@ -349,6 +382,8 @@ def bench_motion(cfg: Any, out_dir: Path, n_frames: int = 12, real_sequences: Op
     else:
         why = "not run (--real-sequences 0)"
         doc["real_texture"], doc["real_texture_goal"] = {"skipped": why}, {"skipped": why}
+    log.info("bench mask kinds")
+    doc["mask_kinds"] = bench_kinds_section(cfg, real_sequences, real_frames_per_seq)
     doc["parallel_speedup_2_jobs"] = doc["parallel"]["parallel_speedup_2_jobs"]
     doc["peak_rss_mb_per_worker"] = doc["rss"]["peak_rss_mb_per_worker"]
     doc["notes"] = [

@@ -238,14 +238,11 @@ class OnlineFrontEnd:
         return HomographyResult(H / H[2, 2], True, min(long_res.inliers, mid.inliers),
                                 min(long_res.matches, mid.matches), float("nan"), "")
 
-    def _warm(self, ref_s: Optional[np.ndarray], res_s: HomographyResult
-              ) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
-        """Warm-up (no usable t-long pair): the pair of the longest interval short <= k < long that this long mode
+    def _warm(self) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
+        """Warm-up (no usable t-long pair): the pair of the longest interval short < k < long that this long mode
         can give (its product, direct match or refined product of k frames), and k."""
         p = self.params
-        for k in range(p.long - 1, p.short - 1, -1):
-            if k == p.short:
-                return ((ref_s, res_s), k) if ref_s is not None and res_s.ok else (None, 0)
+        for k in range(p.long - 1, p.short, -1):  # not k = short: its difference is the short one (same H)
             if self._ref(k) is None:
                 continue
             if p.long_mode == "refine":
@@ -300,7 +297,7 @@ class OnlineFrontEnd:
             res_s = res_l = h_short
         warm, warm_k = None, 0
         if p.kinds.warmup == "longest" and (ref_l is None or not res_l.ok) and h_short.reason != "size_mismatch":
-            warm, warm_k = self._warm(ref_s, res_s)
+            warm, warm_k = self._warm()
         t5 = time.perf_counter()
         masks = kinds_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
                                  (ref_l, res_l) if ref_l is not None else None, p.mask, p.kinds, warm, warm_k)

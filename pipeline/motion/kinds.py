@@ -24,8 +24,9 @@ what it computes.
 
 Warm-up (``masks.warmup``): a frame without a t-long reference (frames 2..long of a sequence, or after a gap or a
 reset) has no Delta_l; Algorithm 1 gives it a zero long and dual mask, and the paper's kinds keep that. With
-``warmup: longest`` the front ends also compute ``diff_warm`` = Delta_{t,t-k} for the longest k < long that has a
-reference (k = short included: frame 2 gets Delta_{t,t-1}); kinds beyond the paper's may use it in place of Delta_l.
+``warmup: longest`` the front ends also compute ``diff_warm`` = Delta_{t,t-k} for the longest short < k < long that
+has a reference (frames 3..long: t-2..t-4; not k = short, whose difference is the short one with the same homography
+error, so an AND of the two lights up misregistered edges); kinds beyond the paper's may use it in place of Delta_l.
 """
 from __future__ import annotations
 
@@ -113,36 +114,24 @@ register(MaskKind("dual", _dual, "Close(D_s AND D_l) (Algorithm 1, the paper's f
 
 
 # ------------------------------------------------------------------------------------------ kinds beyond the paper
-def hysteresis_fuse(ds_img: np.ndarray, dl_img: np.ndarray, params: MaskParams, low: float, close_ksize: int,
-                    seeds: np.ndarray) -> np.ndarray:
-    """The connected parts of the weak extent {blur(Delta_s) > low*tau_s AND Delta_l > low*tau_l} that hold a seed
-    pixel, OR the seeds, then closed with ``close_ksize``."""
-    k = int(params.blur_ksize)
-    weak_s = cv2.GaussianBlur(ds_img, (k, k), 0) > low * float(params.tau_s)
-    weak_l = dl_img > low * float(params.tau_l)
-    extent = (weak_s & weak_l).astype(np.uint8) | (seeds > 0).astype(np.uint8)
-    n, labels = cv2.connectedComponents(extent, connectivity=8)
-    keep = np.zeros(n, bool)
-    keep[np.unique(labels[seeds > 0])] = True
-    keep[0] = False
-    grown = np.where(keep[labels], 255, 0).astype(np.uint8)
-    return cv2.morphologyEx(grown, cv2.MORPH_CLOSE, params.kernel(int(close_ksize)))
+def _dual_close(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    """The paper's AND closed with a wider kernel, and warmed up: without Delta_l (frames 3..long, a gap, a failed
+    long pair) the longest existing interval stands in for it (``masks.warmup: longest``).
 
-
-def _dual_hyst(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
-    """Hysteresis on the differences: the AND of Algorithm 1 seeds the parts of the mover where both intervals pass
-    ``low`` x their thresholds. Warm-up: without Delta_l, the longest existing interval stands in for it."""
+    Why a closing: on slow movers the AND keeps the parts of the outline both intervals see, a few px apart; a
+    wider closing joins them into the mover's body, while a closing grows nothing from isolated false pixels (no
+    growth through the single-interval masks, whose static edges and ghosts cost 6-300x the AND's false
+    background: pipeline/bench/kinds.py measures the alternatives)."""
     dl_img = x.diff_long if x.diff_long is not None else x.diff_warm
     if x.diff_short is None or dl_img is None:
         return x.zeros()
     d_l = x.d_l if x.diff_long is not None else long_mask(dl_img, x.params, x.shape)
-    seeds = cv2.bitwise_and(x.d_s, d_l)
-    return hysteresis_fuse(x.diff_short, dl_img, x.params, float(c["low"]), int(c["close_ksize"]), seeds)
+    inter = cv2.bitwise_and(x.d_s, d_l)
+    return cv2.morphologyEx(inter, cv2.MORPH_CLOSE, x.params.kernel(int(c["close_ksize"])))
 
 
-register(MaskKind("dual_hyst", _dual_hyst,
-                  "hysteresis on the differences seeded by D_s AND D_l, closed; warm-up from the longest interval",
-                  defaults={"low": 0.7, "close_ksize": 7}))
+register(MaskKind("dual_close", _dual_close, "Close(D_s AND D_l) with a wider kernel; warm-up from the longest "
+                  "interval", defaults={"close_ksize": 15}))
 
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
@@ -200,8 +189,8 @@ def compute_kinds(diff_short: Optional[np.ndarray], diff_long: Optional[np.ndarr
 
 
 def warm_interval(available: Callable[[int], bool], short: int, long: int) -> Optional[int]:
-    """The longest interval k (short <= k < long) whose reference exists, or None."""
-    for k in range(long - 1, short - 1, -1):
+    """The longest interval k (short < k < long) whose reference exists, or None."""
+    for k in range(long - 1, short, -1):
         if available(k):
             return k
     return None

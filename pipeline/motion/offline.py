@@ -69,14 +69,11 @@ class OfflineFrontEnd:
         """Keep the features of a reference frame (no masks)."""
         self._kept[int(frame_number)] = self._prepare(frame)
 
-    def _warm(self, t: int, cur: _Kept, short_pair: Optional[tuple[np.ndarray, HomographyResult]],
-              short_res: HomographyResult) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
-        """Warm-up (no usable t-long pair): the pair of the longest interval short <= k < long whose reference is
+    def _warm(self, t: int, cur: _Kept) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
+        """Warm-up (no usable t-long pair): the pair of the longest interval short < k < long whose reference is
         kept and whose homography succeeds (matched independently, seeded like any pair), and k."""
         p = self.params
-        for k in range(p.long - 1, p.short - 1, -1):
-            if k == p.short:
-                return (short_pair, k) if short_pair is not None and short_res.ok else (None, 0)
+        for k in range(p.long - 1, p.short, -1):  # not k = short: its difference is the short one (same H)
             ref = self._kept.get(t - k)
             if ref is None or ref.full_shape != cur.full_shape:
                 continue
@@ -111,7 +108,7 @@ class OfflineFrontEnd:
             results.append(res)
         warm, warm_k = None, 0
         if p.kinds.warmup == "longest" and (pairs[1] is None or not results[1].ok):
-            warm, warm_k = self._warm(t, cur, pairs[0], results[0])
+            warm, warm_k = self._warm(t, cur)
         t2 = time.perf_counter()
         masks = kinds_from_pairs(cur.gray, pairs[0], pairs[1], p.mask, p.kinds, warm, warm_k)
         if masks.shape != cur.full_shape:
