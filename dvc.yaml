@@ -646,6 +646,7 @@ stages:
       - evaluate.metrics_dir
       - evaluate.motion_state_dir
       - evaluate.online_modes
+      - evaluate.online_variants   # an asymmetric table per online variant
       - evaluate.weights
       - export.latency_dir
       - masks.online.features
