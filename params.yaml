@@ -72,11 +72,11 @@ masks:
   - short
   - long
   - dual
-  - dual_close
+  - dual_hull
   warmup: longest
   kind_params:
-    dual_close:
-      close_ksize: 15
+    dual_hull:
+      close_ksize: 11
   n_jobs: 2
   backend: loky
   dask_scheduler: null
@@ -161,9 +161,9 @@ ablation:
       channels: 4
       fusion: mga
       pad: channel_aware
-    dual_mga_close:
+    dual_mga_hull:
       arch: yolov8n
-      mask: dual_close
+      mask: dual_hull
       channels: 4
       fusion: mga
       pad: channel_aware
@@ -225,8 +225,8 @@ ablation:
     dual_mga_uniform_pad:
       variant: dual_mga_uniform_pad
       seed: 0
-    dual_mga_close:
-      variant: dual_mga_close
+    dual_mga_hull:
+      variant: dual_mga_hull
       seed: 0
 evaluate:
   weights: last
@@ -242,7 +242,7 @@ evaluate:
   split_recall_conf: 0.25
   online_variants:
   - dual_mga
-  - dual_mga_close
+  - dual_mga_hull
   online_modes:
   - cascade
   - direct

@@ -30,4 +30,4 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_oracle_s2:     {variant: dual_mga_oracle, seed: 2}         # (run) seed 2
   dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
   # one seed for now: seeds 1 and 2 follow the oracle row's verdict (issue 19 item 4: 3 seeds if a better cue can help)
-  dual_mga_close:         {variant: dual_mga_close, seed: 0}          # (run) ours on the fused kind dual_close
+  dual_mga_hull:          {variant: dual_mga_hull, seed: 0}           # (run) ours on the fused kind dual_hull

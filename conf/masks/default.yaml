@@ -17,11 +17,11 @@ open_ksize: 3                  # (int) opening kernel of the long branch
 close_ksize: 7                 # (int) closing kernel of the fused mask
 kernel_shape: ellipse          # (str) morphology kernel shape: ellipse | rect | cross
 # Mask kinds (pipeline/motion/kinds.py): one folder of masks and one packed set per kind; dvc.yaml's pack foreach.
-kinds: [short, long, dual, dual_close]  # (list[str]) every registered kind, in registry order (a test checks; the masks stage refuses another list)
+kinds: [short, long, dual, dual_hull]  # (list[str]) every registered kind, in registry order (a test checks; the masks stage refuses another list)
 warmup: longest                # (str) frames without a t-long reference: none (zero long/dual mask, Algorithm 1) | longest (the longest interval with a reference stands in; used by the kinds beyond the paper's only)
 kind_params:                   # (dict) the parameters of the kinds beyond Algorithm 1's, by kind
-  dual_close:                  # (dict) the AND closed wider, with the warm-up (pipeline/motion/kinds.py; chosen in reports/bench/motion.md)
-    close_ksize: 15            # (int) closing kernel of the fused mask (the paper's dual: masks.close_ksize)
+  dual_hull:                   # (dict) the AND closed wider, each part filled to its convex hull, with the warm-up (pipeline/motion/kinds.py; chosen in reports/bench/motion.md)
+    close_ksize: 11            # (int) closing kernel before the hulls (the paper's dual: masks.close_ksize)
 n_jobs: 2                      # (int) joblib workers (results are bit-identical for any value)
 backend: loky                  # (str) joblib backend: loky (local processes) | threading | dask (a Dask cluster)
 dask_scheduler: null           # (str | null) dask scheduler address (tcp://host:port); null = a local cluster

@@ -146,22 +146,13 @@ def fill_holes(m: np.ndarray) -> np.ndarray:
     return cv2.bitwise_or(m, cv2.bitwise_not(reach[1:-1, 1:-1]))
 
 
-def hulls(m: np.ndarray) -> np.ndarray:
-    """Each connected part of ``m`` replaced by its convex hull."""
-    out = np.zeros_like(m)
-    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    for c in contours:
-        cv2.drawContours(out, [cv2.convexHull(c)], -1, 255, -1)
-    return out
-
-
 def _close_fill(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     """Close(AND) with ``close_ksize``, then holes filled (``fill``) or each part's convex hull (``hull``)."""
     _, _, seeds = _seeds(x, bool(c["warm"]))
     if seeds is None:
         return x.zeros()
     m = _close(seeds, x, int(c["close_ksize"]))
-    return hulls(m) if c["shape"] == "hull" else fill_holes(m)
+    return K.convex_parts(m) if c["shape"] == "hull" else fill_holes(m)
 
 
 CANDIDATES: dict[str, tuple[K.KindFn, dict[str, Any], str]] = {
@@ -178,12 +169,13 @@ CANDIDATES: dict[str, tuple[K.KindFn, dict[str, Any], str]] = {
                             "hysteresis 0.7, 11 px closing, warm-up"),
     "cand_dual_warm": (_closing, {"warm": True, "close_ksize": 7}, "the AND with the warm-up only"),
     "cand_long_near_short5": (_long_near_short, {"warm": False, "radius": 5}, "D_l within 5 px of D_s"),
+    "cand_close15": (_closing, {"warm": True, "close_ksize": 15}, "Close(AND) 15 px, warm-up"),
     "cand_close15_nowarm": (_closing, {"warm": False, "close_ksize": 15}, "Close(AND) 15 px, no warm-up"),
     "cand_close21": (_closing, {"warm": True, "close_ksize": 21}, "Close(AND) 21 px, warm-up"),
     "cand_close11_fill": (_close_fill, {"warm": True, "close_ksize": 11, "shape": "fill"},
                           "Close(AND) 11 px, holes filled, warm-up"),
-    "cand_close11_hull": (_close_fill, {"warm": True, "close_ksize": 11, "shape": "hull"},
-                          "Close(AND) 11 px, convex hull of each part, warm-up"),
+    "cand_close11_hull_nowarm": (_close_fill, {"warm": False, "close_ksize": 11, "shape": "hull"},
+                                 "Close(AND) 11 px, convex hull of each part, no warm-up"),
     "cand_close15_hull": (_close_fill, {"warm": True, "close_ksize": 15, "shape": "hull"},
                           "Close(AND) 15 px, convex hull of each part, warm-up"),
 }
@@ -476,4 +468,6 @@ def markdown(doc: dict[str, Any]) -> list[str]:
                  f"{_f(real.get(n, {}).get('warmup', {}).get('cover30'), '.3f')} | "
                  f"{_f(syn.get(n, {}).get('all', {}).get('ms'), '.2f')} | {verdict} |")
     L += ["", "Kinds: " + "; ".join(f"`{n}`: {d}" for n, d in doc["kinds"].items()) + "."]
+    if doc.get("note"):
+        L += ["", doc["note"]]
     return L

@@ -114,24 +114,34 @@ register(MaskKind("dual", _dual, "Close(D_s AND D_l) (Algorithm 1, the paper's f
 
 
 # ------------------------------------------------------------------------------------------ kinds beyond the paper
-def _dual_close(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
-    """The paper's AND closed with a wider kernel, and warmed up: without Delta_l (frames 3..long, a gap, a failed
-    long pair) the longest existing interval stands in for it (``masks.warmup: longest``).
+def convex_parts(m: np.ndarray) -> np.ndarray:
+    """Each connected part of the binary mask ``m`` replaced by its filled convex hull."""
+    out = np.zeros_like(m)
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    for c in contours:
+        cv2.drawContours(out, [cv2.convexHull(c)], -1, 255, -1)
+    return out
 
-    Why a closing: on slow movers the AND keeps the parts of the outline both intervals see, a few px apart; a
-    wider closing joins them into the mover's body, while a closing grows nothing from isolated false pixels (no
-    growth through the single-interval masks, whose static edges and ghosts cost 6-300x the AND's false
-    background: pipeline/bench/kinds.py measures the alternatives)."""
+
+def _dual_hull(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
+    """The paper's AND, closed with a wider kernel, each part filled out to its convex hull; warmed up: without
+    Delta_l (frames 3..long, a gap, a failed long pair) the longest existing interval stands in for it
+    (``masks.warmup: longest``).
+
+    Why: on a slow mover the AND keeps the parts of the outline that both intervals see; the closing joins the
+    nearby parts and the hull fills the body between them, while isolated false pixels stay isolated (nothing
+    grows through the single-interval masks, whose static edges and ghosts cost 2-130x the AND's false
+    background: the alternatives are measured in pipeline/bench/kinds.py, reports/bench/motion.md)."""
     dl_img = x.diff_long if x.diff_long is not None else x.diff_warm
     if x.diff_short is None or dl_img is None:
         return x.zeros()
     d_l = x.d_l if x.diff_long is not None else long_mask(dl_img, x.params, x.shape)
     inter = cv2.bitwise_and(x.d_s, d_l)
-    return cv2.morphologyEx(inter, cv2.MORPH_CLOSE, x.params.kernel(int(c["close_ksize"])))
+    return convex_parts(cv2.morphologyEx(inter, cv2.MORPH_CLOSE, x.params.kernel(int(c["close_ksize"]))))
 
 
-register(MaskKind("dual_close", _dual_close, "Close(D_s AND D_l) with a wider kernel; warm-up from the longest "
-                  "interval", defaults={"close_ksize": 15}))
+register(MaskKind("dual_hull", _dual_hull, "Close(D_s AND D_l) with a wider kernel, each part filled to its convex "
+                  "hull; warm-up from the longest interval", defaults={"close_ksize": 11}))
 
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)

@@ -49,4 +49,4 @@ def test_synthetic_source_runs_every_kind(smoke_cfg):
         a = doc[n]["all"]
         assert a["boxes"] > 0 and 0 <= a["cover30"] <= 1 and 0 <= a["false_background"] <= 1
     assert doc["dual"]["warmup"]["cover30"] == 0  # Algorithm 1: no fused mask before t-5
-    assert doc["dual_close"]["all"]["cover30"] >= doc["dual"]["all"]["cover30"]
+    assert doc["dual_hull"]["all"]["cover30"] >= doc["dual"]["all"]["cover30"]

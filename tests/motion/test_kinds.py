@@ -54,9 +54,9 @@ def test_every_kind_is_a_binary_mask_and_zero_without_references():
         assert not any(m.any() for m in K.compute_kinds(None, None, P, kp, SHAPE).values())
 
 
-def test_fused_kind_joins_a_slow_movers_outline():
-    """dual_close: where the AND keeps only the parts of a slow mover's outline that both intervals see, a few px
-    apart, the wider closing joins them into the body; isolated false pixels do not grow."""
+def test_fused_kind_fills_a_slow_movers_outline():
+    """dual_hull: where the AND keeps only the parts of a slow mover's outline that both intervals see, a few px
+    apart, the wider closing joins them and the hull fills the body; an isolated false pixel stays one pixel."""
     ds = np.zeros(SHAPE, np.uint8)
     dl = np.zeros(SHAPE, np.uint8)
     for a in (ds, dl):  # the leading and trailing edges of a slow mover, 8 px apart
@@ -64,11 +64,11 @@ def test_fused_kind_joins_a_slow_movers_outline():
         a[40:60, 61:64] = 100
     ds[100, 20] = dl[100, 20] = 200  # one false pixel both intervals share
     m = K.compute_kinds(ds, dl, P, K.KindsParams())
-    assert not m.dual[50, 57] and m.dual_close[50, 57]
-    assert np.count_nonzero(m.dual_close) > 1.5 * np.count_nonzero(m.dual)
-    assert np.count_nonzero(m.dual_close[90:110, 10:30]) == np.count_nonzero(m.dual[90:110, 10:30])
-    wide = K.compute_kinds(ds, dl, P, K.KindsParams(params={"dual_close": {"close_ksize": 7}}))
-    assert np.array_equal(wide.dual_close, m.dual)  # at the paper's kernel it is the paper's AND
+    assert not m.dual[50, 57] and m.dual_hull[50, 57]
+    assert np.count_nonzero(m.dual_hull) > 1.5 * np.count_nonzero(m.dual)
+    assert not np.any(m.dual & ~m.dual_hull)  # it only adds to the AND
+    assert np.count_nonzero(m.dual_hull[90:110, 10:30]) == np.count_nonzero(m.dual[90:110, 10:30]) <= 1
+    assert K.convex_parts(np.zeros(SHAPE, np.uint8)).max() == 0
 
 
 def test_warmup_rule():
@@ -77,7 +77,7 @@ def test_warmup_rule():
     assert K.warm_interval(lambda k: False, 1, 5) is None
     off = K.compute_kinds(ds, None, P, K.KindsParams(warmup="none"), SHAPE, diff_warm=dl, warm_k=3)
     on = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl, warm_k=3)
-    assert not off.dual_close.any() and on.dual_close.any() and not on.dual.any()
+    assert not off.dual_hull.any() and on.dual_hull.any() and not on.dual.any()
     # with t-long there, the warm-up difference is not used at all
     a = K.compute_kinds(ds, dl, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=np.zeros(SHAPE, np.uint8))
     b = K.compute_kinds(ds, dl, P, K.KindsParams(warmup="none"), SHAPE)
@@ -90,8 +90,8 @@ def test_kinds_params_validated():
     with pytest.raises(ValueError, match="warmup"):
         K.KindsParams(warmup="always")
     with pytest.raises(ValueError, match="unknown keys"):
-        K.KindsParams(params={"dual_close": {"nope": 1}})
-    assert K.KindsParams(params={"dual_close": {"close_ksize": 9}}).config("dual_close")["close_ksize"] == 9
+        K.KindsParams(params={"dual_hull": {"nope": 1}})
+    assert K.KindsParams(params={"dual_hull": {"close_ksize": 9}}).config("dual_hull")["close_ksize"] == 9
 
 
 def test_kinds_from_pairs_missing_and_failed():
@@ -101,9 +101,9 @@ def test_kinds_from_pairs_missing_and_failed():
     bad = HomographyResult(np.eye(3), False, 0, 0, float("nan"), "too_few_inliers")
     kp = K.KindsParams(warmup="longest")
     m = K.kinds_from_pairs(cur, (ref, ok), (ref, bad), P, kp, warm=(ref, ok), warm_k=3)
-    assert m.short.all() and not m.long.any() and not m.dual.any() and m.dual_close.all()
+    assert m.short.all() and not m.long.any() and not m.dual.any() and m.dual_hull.all()
     m = K.kinds_from_pairs(cur, (ref, ok), None, P, kp)
-    assert not m.dual_close.any()
+    assert not m.dual_hull.any()
 
 
 @pytest.fixture(scope="module")
@@ -123,14 +123,14 @@ def test_front_ends_give_every_kind_and_warm_up(seq, mode):
     for r in res:
         assert list(r.masks) == list(K.KINDS)
     for t in (3, 4, 5):
-        assert not res[t - 1].masks.dual.any() and res[t - 1].masks.dual_close.any(), t
-    assert not res[0].masks.dual_close.any() and not res[1].masks.dual_close.any()  # frame 2: no k > short yet
+        assert not res[t - 1].masks.dual.any() and res[t - 1].masks.dual_hull.any(), t
+    assert not res[0].masks.dual_hull.any() and not res[1].masks.dual_hull.any()  # frame 2: no k > short yet
     assert res[6].masks.dual.any()
     # without warm-up the fused kind starts blind, like the AND
     fe = build_frontend(FrontEndParams(**{**kw, "kinds": K.KindsParams(warmup="none")}),
                         "offline" if mode == "offline" else "online")
     cold = [fe.push(f, t) for t, f in enumerate(seq.frames, start=1)]
-    assert not any(cold[t - 1].masks.dual_close.any() for t in range(1, 6))
+    assert not any(cold[t - 1].masks.dual_hull.any() for t in range(1, 6))
     for t in range(6, len(seq.frames) + 1):
         for k in K.KINDS:
             assert np.array_equal(cold[t - 1].masks[k], res[t - 1].masks[k]), (mode, t, k)
