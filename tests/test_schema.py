@@ -6,7 +6,7 @@ from pipeline import schema
 
 def _code_constants() -> dict[str, tuple]:
     from pipeline import masks, stream
-    from pipeline.contracts import CLASS_NAMES
+    from pipeline.contracts import CLASS_NAMES, WEIGHTS
     from pipeline.motion.dual import KERNEL_SHAPES
     from pipeline.motion.frontend import LONG_MODES, MODES
     from pipeline.motion.gmc import FEATURE_KINDS
@@ -21,7 +21,7 @@ def _code_constants() -> dict[str, tuple]:
         "masks.online.long_mode": LONG_MODES, "ablation.variants.*.arch": tuple(ARCH_YAML),
         "ablation.variants.*.fusion": FUSIONS, "ablation.variants.*.init": INITS,
         "evaluate.online_modes.*": LONG_MODES, "track.trackers.*": tuple(TRACKERS),
-        "track.classes.*": tuple(range(len(CLASS_NAMES))),
+        "track.classes.*": tuple(range(len(CLASS_NAMES))), "evaluate.weights": WEIGHTS,
     }
 
 
