@@ -247,6 +247,8 @@ stages:
         - train.out_dir
         - train.patience
         - train.plots
+        - train.prefetch
+        - train.val_every
         - train.warmup_epochs
         - train.workers
         - ablation.runs.${key}

@@ -109,6 +109,8 @@ train:
   fliplr: 0.5
   patience: 0
   plots: false
+  val_every: 5
+  prefetch: true
   out_dir: models
 ablation:
   variants:

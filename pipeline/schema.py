@@ -117,6 +117,8 @@ class TrainConf:
     fliplr: float = MISSING
     patience: int = MISSING
     plots: bool = MISSING
+    val_every: int = MISSING
+    prefetch: bool = MISSING
     out_dir: str = MISSING
 
 

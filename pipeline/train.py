@@ -230,7 +230,8 @@ def train(
         overrides.update({k: val for k, val in (v.get("train") or {}).items() if k not in ("cpu_threads", "out_dir")})
     cls = trainer_class(v)
     trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]),
-                  cpu_threads=int(t.get("cpu_threads", 0)))
+                  cpu_threads=int(t.get("cpu_threads", 0)), val_every=int(t.get("val_every", 1)),
+                  prefetch=bool(t.get("prefetch", False)))
     # ultralytics saves (and calls on_model_save) on rank 0 only
     trainer.add_callback("on_model_save", lambda tr: snapshot_run(Path(tr.save_dir)))
     for event, fns in (callbacks or {}).items():

@@ -17,4 +17,6 @@ hsv_v: 0.4                     # (float) HSV value gain
 fliplr: 0.5                    # (float) horizontal flip probability
 patience: 0                    # (int) early stopping patience (0 = off)
 plots: false                   # (bool) ultralytics plots (labels, batches, curves); off to save CPU time
+val_every: 1                   # (int) validate after every k-th epoch and after the last (1 = every epoch, ultralytics' way); only validated epochs can become best.pt, skipped ones have NaN val columns in results.csv. Validation draws no training randomness: last.pt is the same for any k
+prefetch: true                 # (bool) with 0 loader workers (ultralytics' choice on the CPU) build the next batches in a thread during the step; the same batches as without it (pipeline/yolo/trainer.py)
 out_dir: models                # (str) run directories: <out_dir>/<variant>/

@@ -9,3 +9,4 @@ imgsz: 128                     # (int) training and packing size (long side); pa
 warmup_epochs: 0.0             # (float) epochs of linear lr warm-up (ultralytics default 3; short schedules need less)
 workers: 0                     # (int) dataloader workers
 close_mosaic: 0                # (int) last epochs without mosaic
+val_every: 5                   # (int) as the demo (the last epoch is always validated)

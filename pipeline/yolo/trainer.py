@@ -9,10 +9,31 @@ Multi-GPU (DDP): ultralytics deletes the run directory, pickles the trainer's cl
 each worker rebuilds the trainer as ``cls(cfg, overrides=args, _callbacks=callbacks)``. The variant therefore also
 rides along as a (no-op) callback, :class:`VariantRecord`, the one piece of trainer state ultralytics ships to its
 workers. The training loop itself is ultralytics' own (no copy, no monkeypatching).
+
+Throughput (issue 22; ``python -m pipeline.bench train`` measures it), none of which changes what is learned:
+
+* ``val_every`` = k: validate after every k-th epoch and after the last (ultralytics validates every epoch when
+  ``val=True``). A skipped epoch's val columns in results.csv are NaN and it is never a ``best.pt`` candidate.
+  Validation draws from Python's ``random`` (one draw per val image, in ultralytics' ``Format``), which the training
+  augmentations share; a skipped validation still loads the val images (no inference) so that it draws the same,
+  and ``last.pt`` is bit-identical to a run that validates every epoch (tests/test_train.py checks it).
+* ``prefetch``: with 0 loader workers (ultralytics' choice on the CPU) a background thread builds the next batches
+  of the epoch while the main thread runs forward/backward. Only that thread draws from ``random``/``np.random``
+  (augmentation), in the same order as the main thread did, so the batches are the same as without it.
+
+Outputs that hash the same on a rerun: results.csv's ``time`` column is NaN (the seconds go to ``<run>/info.json``,
+which no stage reads); ``args.yaml`` and the final ``best.pt``/``last.pt`` carry paths relative to the working
+directory and no date or git record (:func:`normalise_checkpoint`).
 """
 from __future__ import annotations
 
+import json
 import logging
+import math
+import os
+import queue
+import threading
+import time
 from copy import copy
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -22,6 +43,7 @@ from pipeline.yolo.offline import ensure_offline
 ensure_offline()
 
 from omegaconf import OmegaConf  # noqa: E402
+from ultralytics.data.build import InfiniteDataLoader  # noqa: E402
 from ultralytics.models.rtdetr.train import RTDETRTrainer  # noqa: E402
 from ultralytics.models.yolo.detect import DetectionPredictor, DetectionTrainer, DetectionValidator  # noqa: E402
 from ultralytics.utils import DEFAULT_CFG, RANK  # noqa: E402
@@ -35,6 +57,7 @@ from pipeline.yolo.data import ChannelAwareLetterBox, build_channel_aware_datase
 log = logging.getLogger(__name__)
 
 VARIANT_FILE = "variant.yaml"  # <run dir>/variant.yaml: {name, variant, train, model, seed, data}
+INFO_FILE = "info.json"  # <run dir>/info.json: run-dependent values (seconds, date, git) that no stage reads
 DEFAULT_MGA_HIDDEN = 16
 
 
@@ -56,6 +79,101 @@ def checkpoint_state(last: Path) -> str:
     return "finished" if epoch + 1 >= epochs else "unfinished"
 
 
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout holding this package (pipeline/yolo/trainer.py)
+
+
+def relative_paths(values: Mapping[str, Any], root: str | Path | None = None) -> dict[str, Any]:
+    """``values`` with every absolute path string under ``root`` (default: the working directory, the repository
+    root of a stage) or under the checkout of this package (the MGA model yaml) made relative (posix), so that the
+    same run in another checkout records the same text."""
+    bases = [Path(root or Path.cwd()).resolve(), REPO_ROOT]
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, str) and os.path.isabs(v):
+            p = Path(v).resolve()
+            for base in bases:
+                if p.is_relative_to(base):
+                    v = p.relative_to(base).as_posix()
+                    break
+            # else: outside the checkout (e.g. a dataset on another disk), inherently run-dependent: kept
+        out[k] = v
+    return out
+
+
+def normalise_checkpoint(path: str | Path, root: str | Path | None = None) -> None:
+    """Rewrite a finished ultralytics checkpoint without its run-dependent fields: no ``date`` and no ``git`` record
+    (the commit, branch and absolute root of the checkout), and ``train_args`` and the model's ``args`` with paths
+    relative to ``root`` (see :func:`relative_paths`). Written through a temp file (a kill leaves the old file).
+
+    What stays: ultralytics' version and licence strings, the weights, the metrics and results.csv's rows.
+    """
+    import torch
+    from ultralytics.utils.patches import torch_load
+
+    path = Path(path)
+    ckpt = torch_load(path, map_location="cpu")
+    ckpt.pop("date", None)
+    ckpt.pop("git", None)
+    if isinstance(ckpt.get("train_args"), dict):
+        ckpt["train_args"] = relative_paths(ckpt["train_args"], root)
+    for key in ("model", "ema"):
+        m = ckpt.get(key)
+        if m is not None and isinstance(getattr(m, "args", None), Mapping):
+            m.args = relative_paths(dict(m.args), root)
+        if m is not None and isinstance(getattr(m, "yaml", None), dict) and "yaml_file" in m.yaml:
+            m.yaml = relative_paths(m.yaml, root)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(ckpt, tmp)
+    os.replace(tmp, path)
+
+
+class PrefetchInfiniteDataLoader(InfiniteDataLoader):
+    """ultralytics' InfiniteDataLoader whose epoch is produced by a background thread, ``depth`` batches ahead.
+
+    For loaders without worker processes (ultralytics sets ``workers=0`` on the CPU): decoding and augmentation
+    (OpenCV, NumPy; both release the GIL) then overlap the forward/backward of the main thread. The thread makes
+    the same ``next()`` calls on the same iterator in the same order as the main thread would; it is the only
+    thread that draws from ``random``/``np.random`` during an epoch (the training step draws from neither) and it
+    stops at the epoch's last batch, before ultralytics changes the dataset (``close_mosaic``) or validates, so every
+    batch is the one the main thread would have built. Installed by :meth:`MotionTrainer.get_dataloader`.
+    """
+
+    depth = 2
+
+    def __iter__(self):
+        if self.iterator is None:
+            self.iterator = self._get_iterator()
+        it, n = self.iterator, len(self)
+        q: queue.Queue = queue.Queue(maxsize=self.depth)
+        stop = threading.Event()
+
+        def produce() -> None:
+            try:
+                for _ in range(n):
+                    if stop.is_set():
+                        return
+                    q.put((None, next(it)))
+            except BaseException as exc:  # noqa: BLE001  re-raised in the consumer
+                q.put((exc, None))
+
+        worker = threading.Thread(target=produce, name="train-prefetch", daemon=True)
+        worker.start()
+        try:
+            for _ in range(n):
+                exc, batch = q.get()
+                if exc is not None:
+                    raise exc
+                yield batch
+        finally:  # also when the loop breaks early (OOM retry, stop): let the thread finish, then go on
+            stop.set()
+            while worker.is_alive():
+                try:
+                    q.get(timeout=0.05)
+                except queue.Empty:
+                    pass
+            worker.join()
+
+
 def read_run_record(run_dir: str | Path) -> dict[str, Any] | None:
     """The resolved config :mod:`pipeline.train` wrote into ``run_dir`` (None if there is none)."""
     path = Path(run_dir) / VARIANT_FILE
@@ -70,8 +188,10 @@ class VariantRecord:
 
     EVENT = "on_pretrain_routine_start"
 
-    def __init__(self, variant: Mapping[str, Any], mga_hidden: int) -> None:
+    def __init__(self, variant: Mapping[str, Any], mga_hidden: int, val_every: int = 1, prefetch: bool = False) -> None:
         self.variant, self.mga_hidden = dict(variant), int(mga_hidden)
+        # every rank must skip the same validations (validate() broadcasts the EMA buffers under DDP)
+        self.val_every, self.prefetch = int(val_every), bool(prefetch)
 
     def __call__(self, trainer: Any) -> None:  # the callback does nothing: it is a carrier
         return None
@@ -95,9 +215,18 @@ class _VariantModelMixin:
         variant: Mapping[str, Any] | None = None,
         mga_hidden: int | None = None,
         cpu_threads: int = 0,
+        val_every: int | None = None,
+        prefetch: bool | None = None,
     ) -> None:
         super().__init__(cfg, overrides, _callbacks)
+        carried = VariantRecord.find(self.callbacks)
+        self.val_every = max(int(val_every if val_every is not None else getattr(carried, "val_every", 1)), 1)
+        self.prefetch = bool(prefetch if prefetch is not None else getattr(carried, "prefetch", False))
         self._init_variant(variant, mga_hidden)
+        if RANK in {-1, 0}:  # ultralytics' args.yaml, with paths relative to the checkout (the same in any clone)
+            from ultralytics.utils import YAML
+
+            YAML.save(self.save_dir / "args.yaml", relative_paths(vars(self.args)))
         if self.device.type == "cpu":
             # ultralytics' select_device leaves one core free (torch threads = cpu_count - 1); train.cpu_threads
             # decides (0 = every core): on 2 cores one YOLOv8n step at batch 8 and 320 px is 1.7x faster on 2 threads
@@ -126,7 +255,8 @@ class _VariantModelMixin:
         self.variant = dict(variant)
         self.mga_hidden = int(mga_hidden)
         if carried is None:
-            self.add_callback(VariantRecord.EVENT, VariantRecord(self.variant, self.mga_hidden))
+            self.add_callback(VariantRecord.EVENT, VariantRecord(self.variant, self.mga_hidden, self.val_every,
+                                                                 self.prefetch))
         want = int(self.variant.get("channels", 3))
         if int(self.data["channels"]) != want:  # e.g. an MGA variant pointed at a 3-channel dataset yaml
             raise ValueError(
@@ -155,9 +285,79 @@ class _VariantModelMixin:
         super().optimizer_step()
         self.optimizer_steps += 1
 
+    def validation_due(self) -> bool:
+        """Validate this epoch: every ``val_every``-th, the last, and whenever ultralytics' early stopping may stop."""
+        final = self.epoch + 1 >= self.epochs
+        return final or (self.epoch + 1) % self.val_every == 0 or self.stopper.possible_stop or self.stop
+
+    def replay_validation_draws(self) -> None:
+        """Load the val images as a validation would, without inference: the val transforms draw from Python's
+        ``random`` (ultralytics' ``Format`` flips BGR with probability ``bgr``, one draw per image, in the main
+        process when the loader has no workers), so a skipped validation must draw the same for the training
+        augmentations that follow to be the ones of a run that validates every epoch."""
+        for _ in self.test_loader:
+            pass
+
+    def validate(self) -> tuple[dict | None, float | None]:
+        """ultralytics' validation when :meth:`validation_due`; otherwise NaN metrics (results.csv) and fitness None,
+        which ultralytics' early stopping ignores and which never equals ``best_fitness`` (no best.pt write)."""
+        if self.validation_due():
+            return super().validate()
+        self.replay_validation_draws()
+        if self.best_fitness is None:  # ultralytics would write best.pt while best_fitness == fitness (None == None)
+            self.best_fitness = float("-inf")  # replaced by the first real validation (any fitness > -inf)
+        return {k: float("nan") for k in self.metrics}, None
+
     def save_metrics(self, metrics: dict) -> None:
-        """results.csv as ultralytics writes it, plus the cumulative ``optimizer_steps`` column."""
-        super().save_metrics({**metrics, "optimizer_steps": self.optimizer_steps})
+        """results.csv as ultralytics writes it (its own format), plus the cumulative ``optimizer_steps`` column, and
+        with ``time`` NaN: the seconds since the start go to ``<run>/info.json`` so the csv hashes the same on a
+        rerun. (The column stays: ultralytics' ``plot_results`` addresses the columns by position.)"""
+        metrics = {**metrics, "optimizer_steps": self.optimizer_steps}
+        keys, vals = list(metrics), list(metrics.values())
+        n = len(metrics) + 2
+        self.csv.parent.mkdir(parents=True, exist_ok=True)
+        header = "" if self.csv.exists() else ("%s," * n % ("epoch", "time", *keys)).rstrip(",") + "\n"
+        with open(self.csv, "a", encoding="utf-8") as f:
+            f.write(header + ("%.6g," * n % (self.epoch + 1, math.nan, *vals)).rstrip(",") + "\n")
+        self._record_info(epoch_seconds={str(self.epoch + 1): round(time.time() - self.train_time_start, 3)})
+
+    def _record_info(self, **entries: Any) -> None:
+        """Merge ``entries`` into ``<run>/info.json`` (dict values merged one level deep; not a stage output)."""
+        from pipeline.io import atomic_write_json
+
+        path = Path(self.save_dir) / INFO_FILE
+        try:
+            doc = json.loads(path.read_text()) if path.is_file() else {}
+        except ValueError:
+            doc = {}
+        for k, v in entries.items():
+            doc[k] = {**doc.get(k, {}), **v} if isinstance(v, dict) and isinstance(doc.get(k), dict) else v
+        atomic_write_json(path, doc)
+
+    def final_eval(self) -> None:
+        """ultralytics' final step (optimizer stripped from last.pt and best.pt, best.pt validated), then both
+        checkpoints rewritten without run-dependent fields (:func:`normalise_checkpoint`); the date and git record
+        they held go to ``info.json``."""
+        super().final_eval()
+        if RANK not in {-1, 0}:
+            return
+        from datetime import datetime
+
+        from ultralytics.utils import GIT, __version__
+
+        self._record_info(date=datetime.now().astimezone().isoformat(), ultralytics=__version__,
+                          git={"root": str(GIT.root), "branch": GIT.branch, "commit": GIT.commit},
+                          train_seconds=round(time.time() - self.train_time_start, 3))
+        for f in (self.last, self.best):
+            if Path(f).is_file():
+                normalise_checkpoint(f)
+
+    def get_dataloader(self, dataset_path: str, batch_size: int = 16, rank: int = 0, mode: str = "train"):
+        """ultralytics' loader; the train loader prefetches in a thread (``prefetch``) when it has no workers."""
+        loader = super().get_dataloader(dataset_path, batch_size, rank, mode)
+        if mode == "train" and self.prefetch and loader.num_workers == 0 and type(loader) is InfiniteDataLoader:
+            loader.__class__ = PrefetchInfiniteDataLoader  # same object and state, only __iter__ differs
+        return loader
 
     def resume_training(self, ckpt: Any) -> None:
         """ultralytics' resume, and the step count carried on from the last results.csv row."""
