@@ -245,8 +245,9 @@ def figure_training(cfg: Any, path: Path, subtitle: str) -> Path:
         style = "-" if int(r.seed) == 0 else ":"  # seed-0 runs solid, the other seeds dotted
         for ax, y in zip(axes, [loss, cols.get("metrics/mAP50(B)"), cols.get("metrics/mAP50-95(B)")]):
             if y is not None and not np.isscalar(y):
-                ax.plot(ep, y, style, color=colours.get(str(r.variant)), marker="o" if len(ep) < 20 else None, ms=2,
-                        label=label)
+                ok = np.isfinite(y)  # epochs without validation (train.val_every > 1) have NaN val columns
+                ax.plot(ep[ok], y[ok], style, color=colours.get(str(r.variant)),
+                        marker="o" if ok.sum() < 20 else None, ms=2, label=label)
     for ax, t in zip(axes, panels):
         ax.set(title=t, xlabel="epoch")
         ax.grid(alpha=0.3)

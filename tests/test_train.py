@@ -328,3 +328,68 @@ def test_trainer_survives_the_ddp_relaunch(tiny, tmp_path: Path, monkeypatch):
     assert Path(seen["worker"][2]).resolve() == run_dir.resolve()
     assert {"data.yaml", VARIANT_FILE} <= set(seen["records_during_launch"])  # not deleted by the launch
     assert trainer.resume is False
+
+
+def _state(path: Path) -> dict[str, torch.Tensor]:
+    from ultralytics.utils.patches import torch_load
+
+    return torch_load(path, map_location="cpu")
+
+
+def test_val_every_and_prefetch_leave_last_pt_bit_identical(tiny, tmp_path: Path):
+    """Validating every 2nd epoch (and the last) with the batches built in a thread learns exactly what validating
+    every epoch with main-thread loading learns: a skipped validation replays the val loader's random draws, and
+    the prefetch thread draws the same augmentations in the same order."""
+    cfg, packed = tiny
+    cfg.train.epochs, cfg.train.close_mosaic = 3, 1
+    runs = {}
+    for label, val_every, prefetch in (("every", 1, False), ("sparse", 2, True)):
+        cfg.train.out_dir, cfg.train.val_every, cfg.train.prefetch = str(tmp_path / label), val_every, prefetch
+        seen = {}
+        runs[label] = train(cfg, "dual_mga", packed_dir=packed,
+                            callbacks={"on_train_start": [lambda t: seen.update(loader=type(t.train_loader).__name__)]})
+        assert seen["loader"] == ("PrefetchInfiniteDataLoader" if prefetch else "InfiniteDataLoader")
+    wa, wb = (_weights(r / "weights" / "last.pt") for r in runs.values())
+    assert wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+    every, sparse = _results(runs["every"]), _results(runs["sparse"])
+    assert [r["train/box_loss"] for r in every] == [r["train/box_loss"] for r in sparse]
+    key = "metrics/mAP50-95(B)"
+    assert [math.isnan(float(r[key])) for r in sparse] == [True, False, False]  # epoch 1 skipped, 2 and 3 validated
+    assert not any(math.isnan(float(r[key])) for r in every)
+    assert every[-1][key] == sparse[-1][key]  # the same last epoch, validated in both
+    best = _state(runs["sparse"] / "weights" / "best.pt")
+    assert math.isfinite(float(best["train_metrics"]["fitness"]))  # best.pt is a validated epoch
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_train_outputs_hash_the_same_in_two_checkouts(tiny, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """The train stage's declared outputs (dvc.yaml: weights/, data.yaml, variant.yaml, args.yaml, and results.csv
+    as a plot) are byte-identical for the same inputs in two checkouts at different paths; the run-dependent values
+    (seconds, date, git) are in info.json, which no stage reads."""
+    cfg, _ = tiny
+    cfg.train.epochs, cfg.train.close_mosaic, cfg.train.val_every = 2, 1, 1
+    cfg.train.out_dir, cfg.data.packed_dir = "models", "data/packed"  # relative, as in params.yaml
+    outs = ("weights/best.pt", "weights/last.pt", "data.yaml", "variant.yaml", "args.yaml", "results.csv")
+    hashes = []
+    for checkout in ("a", "b/deeper"):
+        root = tmp_path / checkout
+        root.mkdir(parents=True)
+        monkeypatch.chdir(root)
+        _write_packed(Path("data/packed"))
+        run = train(cfg, "dual_mga")
+        assert sorted(p.name for p in (run / "weights").iterdir()) == ["best.pt", "last.pt"]  # all of weights/
+        hashes.append({f: _sha256(run / f) for f in outs})
+        assert str(tmp_path) not in (run / "args.yaml").read_text()
+        ckpt = _state(run / "weights" / "best.pt")
+        assert "date" not in ckpt and "git" not in ckpt and str(tmp_path) not in str(ckpt["train_args"])
+        assert all(math.isnan(float(r["time"])) for r in _results(run))
+        import json
+
+        info = json.loads((run / "info.json").read_text())
+        assert set(info["epoch_seconds"]) == {"1", "2"} and info["date"] and "git" in info
+    assert hashes[0] == hashes[1]

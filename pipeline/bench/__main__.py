@@ -43,6 +43,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     help="no section starts after this many seconds (default: 360; 600 with --dry-run)")
     wh = sub.add_parser("wheels", help="fetch the wheels the GPU machine lacks for `gpu` into a git-ignored folder")
     wh.add_argument("--dest", default=".whl", help="wheel folder (default: %(default)s)")
+    tr = sub.add_parser("train", help="a demo training run's wall time split, before/after the throughput settings")
+    tr.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    tr.add_argument("--run", default="rgb", help="run of ablation.runs to train (default: %(default)s)")
+    tr.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
+    tr.add_argument("--train-sequences", type=int, default=0, help="train sequences (default: 0 = the profile's)")
+    tr.add_argument("--val-sequences", type=int, default=0, help="val sequences (default: 0 = the profile's)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -68,6 +74,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.threads import bench_threads
 
         bench_threads(cfg, Path(args.out), args.run, args.epochs)
+    elif args.what == "train":
+        from pipeline.bench.train import bench_train
+
+        bench_train(cfg, Path(args.out), args.run, args.epochs, args.train_sequences, args.val_sequences)
     elif args.what == "stream":
         from pipeline.bench.stream import bench
 
