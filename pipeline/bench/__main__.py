@@ -49,6 +49,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     tr.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
     tr.add_argument("--train-sequences", type=int, default=0, help="train sequences (default: 0 = the profile's)")
     tr.add_argument("--val-sequences", type=int, default=0, help="val sequences (default: 0 = the profile's)")
+    tr.add_argument("--threads", type=int, default=0, help="torch threads (default: 0 = train.cpu_threads)")
     args = parser.parse_args(argv)
     setup_logging()
     try:
@@ -77,7 +78,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     elif args.what == "train":
         from pipeline.bench.train import bench_train
 
-        bench_train(cfg, Path(args.out), args.run, args.epochs, args.train_sequences, args.val_sequences)
+        bench_train(cfg, Path(args.out), args.run, args.epochs, args.train_sequences, args.val_sequences,
+                    args.threads)
     elif args.what == "stream":
         from pipeline.bench.stream import bench
 

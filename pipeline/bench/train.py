@@ -1,7 +1,7 @@
 """``python -m pipeline.bench train``: where a demo training run's wall time goes, and what the throughput settings
 (``train.val_every``, ``train.prefetch``) save, measured in one run of the benchmark.
 
-    python -m pipeline.bench train [--run rgb] [--epochs 0] [--train-sequences 0] [--val-sequences 0]
+    python -m pipeline.bench train [--run rgb] [--epochs 0] [--train-sequences 0] [--val-sequences 0] [--threads 0]
 
 Builds the demo data in a temporary folder with the stages' own functions (``synth``, ``ingest``, ``masks``,
 ``pack`` of the run's mask kind; the profile's sizes unless ``--train-sequences``/``--val-sequences`` shrink them),
@@ -13,7 +13,9 @@ then trains run ``--run`` twice, back to back in this process, with the real tra
 - ``after``: the profile's settings as configured now.
 
 ``--epochs`` shortens both runs (0 = the profile's); ``close_mosaic`` is scaled with it, so that the share of
-mosaic epochs stays the profile's.
+mosaic epochs stays the profile's. ``--threads`` sets ``train.cpu_threads`` for both (0 = the profile's): on a
+CPU shared with other jobs, two OpenMP threads wait for each other at every parallel region and a step can take
+100x its time alone; one thread degrades gracefully.
 
 Each run's wall time (the whole :func:`pipeline.train.train` call) is split with ultralytics callbacks and wrappers
 on the trainer instance (its behaviour unchanged):
@@ -69,9 +71,11 @@ BEFORE = {"val_every": 1, "prefetch": False}  # the committed demo's behaviour
 
 
 def bench_config(cfg: DictConfig, root: Path, epochs: int = 0, train_sequences: int = 0,
-                 val_sequences: int = 0) -> DictConfig:
+                 val_sequences: int = 0, threads: int = 0) -> DictConfig:
     """The params with every data and model path under ``root`` and the optional shrinking applied."""
     c = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    if threads:
+        c.train.cpu_threads = int(threads)
     c.synth.out_dir = c.data.raw_dir = str(root / "raw")
     c.data.interim_dir = str(root / "interim")
     c.masks.out_dir = str(root / "masks")
@@ -248,6 +252,7 @@ def _md(doc: dict[str, Any]) -> str:
          f"start and {m['loadavg_1min_end']:.1f} at the end. {doc['load_note']}", "",
          f"Run `{doc['run']}` of the `{doc['profile']}` profile: {doc['epochs']} epochs (close_mosaic "
          f"{doc['close_mosaic']}), imgsz {doc['imgsz']}, batch {doc['batch']}, nbs {doc['nbs']}, "
+         f"{doc['torch_threads']} torch thread(s), "
          f"{doc['train_images']} train / {doc['val_images']} val images (the demo data built by the stages' functions "
          "in a temporary folder); the two runs back to back in one run of `python -m pipeline.bench train`.", "",
          "| part | before: s | share | after: s | share |", "|---|---|---|---|---|"]
@@ -275,7 +280,7 @@ def _md(doc: dict[str, Any]) -> str:
 
 
 def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, train_sequences: int = 0,
-                val_sequences: int = 0) -> dict[str, Any]:
+                val_sequences: int = 0, threads: int = 0) -> dict[str, Any]:
     """Run the benchmark (see the module docstring) and write train.{json,md} under ``out``."""
     from pipeline.config import run_spec
 
@@ -288,12 +293,12 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
                      "on 2 cores); absolute seconds are noisy, the ratios compare runs measured back to back.",
         "run": run, "profile": str(cfg.get("profile", ""))}
     with tempfile.TemporaryDirectory(prefix="bench_train_") as td:
-        c = bench_config(cfg, Path(td), epochs, train_sequences, val_sequences)
+        c = bench_config(cfg, Path(td), epochs, train_sequences, val_sequences, threads)
         t = time.perf_counter()
         build_data(c, kind)
         doc["data_build_s"] = round(time.perf_counter() - t, 1)
         packed = Path(c.data.packed_dir) / kind
-        doc.update(epochs=int(c.train.epochs), close_mosaic=int(c.train.close_mosaic), imgsz=int(c.train.imgsz),
+        doc.update(torch_threads=int(c.train.cpu_threads) or os.cpu_count(), epochs=int(c.train.epochs), close_mosaic=int(c.train.close_mosaic), imgsz=int(c.train.imgsz),
                    batch=int(c.train.batch), nbs=int(c.train.nbs),
                    train_images=len(list((packed / "images" / "train").glob("*.png"))),
                    val_images=len(list((packed / "images" / "val").glob("*.png"))))
