@@ -92,3 +92,24 @@ def test_qualitative_figure_draws_the_three_colours(tmp_path, smoke_cfg):
     assert ((r > 200) & (g > 200) & (b < 60)).sum() > 50  # yellow
     assert ((g > 200) & (r < 60) & (b < 60)).sum() > 50  # lime green
     assert ((r > 240) & (g > 240) & (b > 240)).sum() > 50  # white
+
+
+def test_training_curves_skip_epochs_without_validation(tmp_path, smoke_cfg, monkeypatch):
+    """train.val_every > 1 leaves NaN val columns in results.csv: the val curves join the validated epochs."""
+    import matplotlib.axes
+
+    from pipeline.figures import figure_training
+
+    run_dir = contracts.run_dir(smoke_cfg.train.out_dir, "rgb")
+    run_dir.mkdir(parents=True)
+    (run_dir / "results.csv").write_text(
+        "epoch,time,train/box_loss,train/cls_loss,train/dfl_loss,metrics/mAP50(B),metrics/mAP50-95(B),optimizer_steps\n"
+        + "".join(f"{e},nan,1,1,1,{'nan' if e % 2 else 0.1 * e},{'nan' if e % 2 else 0.05 * e},{e}\n"
+                  for e in range(1, 6)))
+    plotted = []
+    plot = matplotlib.axes.Axes.plot
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", lambda ax, x, y, *a, **k: plotted.append(
+        (list(x), list(y))) or plot(ax, x, y, *a, **k))
+    figure_training(smoke_cfg, tmp_path / "curves.png", "test")
+    assert plotted[1] == ([2.0, 4.0], [0.2, 0.4])  # val mAP50: epochs 2 and 4 only (5 is not validated here)
+    assert len(plotted[0][0]) == 5  # the train loss of every epoch

@@ -48,7 +48,6 @@ bit-identical (``last_pt_identical``). Results to ``reports/bench/train.{json,md
 """
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import os
 import statistics
@@ -59,8 +58,7 @@ from typing import Any, Callable
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.env import cpu_model
-from pipeline.io import atomic_write_json, atomic_write_text
+from pipeline.bench.record import machine, write_record
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +66,8 @@ GOAL = 1.5
 FLOOR_STEPS, FLOOR_WARMUP = 6, 2
 PARTS = ("steps", "loader", "validation", "final_eval", "checkpointing", "plotting", "setup", "other")
 BEFORE = {"val_every": 1, "prefetch": False}  # the committed demo's behaviour
+LOAD_NOTE = ("other jobs shared the machine: 7 agents on its 2 cores when the committed numbers were measured; "
+             "absolute seconds are noisy, the ratios compare runs measured back to back")
 
 
 def bench_config(cfg: DictConfig, root: Path, epochs: int = 0, train_sequences: int = 0,
@@ -245,11 +245,13 @@ def same_weights(a: Path, b: Path) -> bool:
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
-def _md(doc: dict[str, Any]) -> str:
-    m, b, a = doc["machine"], doc["runs"]["before"], doc["runs"]["after"]
-    L = [f"# Training throughput ({m['date']})", "",
-         f"Machine: {m['cpu']} ({m['cpus']} logical CPUs), 1-min load average {m['loadavg_1min_start']:.1f} at the "
-         f"start and {m['loadavg_1min_end']:.1f} at the end. {doc['load_note']}", "",
+TITLE = "Training throughput"
+
+
+def _md(doc: dict[str, Any]) -> list[str]:
+    """The markdown body (after the machine line of :func:`pipeline.bench.record.report_lines`)."""
+    b, a = doc["runs"]["before"], doc["runs"]["after"]
+    L = ["",
          f"Run `{doc['run']}` of the `{doc['profile']}` profile: {doc['epochs']} epochs (close_mosaic "
          f"{doc['close_mosaic']}), imgsz {doc['imgsz']}, batch {doc['batch']}, nbs {doc['nbs']}, "
          f"{doc['torch_threads']} torch thread(s), "
@@ -263,7 +265,8 @@ def _md(doc: dict[str, Any]) -> str:
           "| | before | after |", "|---|---|---|"]
     for key, name in (("settings", "settings"), ("optimizer_steps", "optimiser steps"),
                       ("validations", "validations (per epoch)"), ("skipped_validations", "skipped validations"),
-                      ("wall_per_step_s", "wall s per optimiser step"), ("in_loop_step_s", "floor: s per step in the run"),
+                      ("wall_per_step_s", "wall s per optimiser step"),
+                      ("in_loop_step_s", "floor: s per step in the run"),
                       ("ratio", "ratio to the floor (this run)"), ("loop_ratio", "ratio, epochs only"),
                       ("profile_ratio", f"**ratio at the profile's {b['profile_steps']} steps**"),
                       ("floor_step_s", f"s per step timed alone after the run (median of {FLOOR_STEPS})"),
@@ -276,7 +279,7 @@ def _md(doc: dict[str, Any]) -> str:
           f"`last.pt` weights of the two runs bit-identical: **{doc['last_pt_identical']}** (validation every epoch "
           "and main-thread loading against the settings after); `best.pt` written: before "
           f"{b['best_pt']}, after {a['best_pt']}.", ""]
-    return "\n".join(L)
+    return L
 
 
 def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, train_sequences: int = 0,
@@ -286,11 +289,10 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
 
     kind = str(run_spec(cfg, run).variant.get("mask") or "dual")
     after = {k: cfg.train.get(k, v) for k, v in BEFORE.items()}
+    started = time.perf_counter()
     doc: dict[str, Any] = {
-        "machine": {"date": dt.datetime.now().isoformat(timespec="seconds"), "cpu": cpu_model(),
-                    "cpus": os.cpu_count(), "loadavg_1min_start": os.getloadavg()[0]},
-        "load_note": "Measured while other jobs shared the machine (at the time of the committed numbers: 7 agents "
-                     "on 2 cores); absolute seconds are noisy, the ratios compare runs measured back to back.",
+        "machine": machine(),
+        "load_note": LOAD_NOTE,
         "run": run, "profile": str(cfg.get("profile", ""))}
     with tempfile.TemporaryDirectory(prefix="bench_train_") as td:
         c = bench_config(cfg, Path(td), epochs, train_sequences, val_sequences, threads)
@@ -298,7 +300,8 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
         build_data(c, kind)
         doc["data_build_s"] = round(time.perf_counter() - t, 1)
         packed = Path(c.data.packed_dir) / kind
-        doc.update(torch_threads=int(c.train.cpu_threads) or os.cpu_count(), epochs=int(c.train.epochs), close_mosaic=int(c.train.close_mosaic), imgsz=int(c.train.imgsz),
+        doc.update(torch_threads=int(c.train.cpu_threads) or os.cpu_count(), epochs=int(c.train.epochs),
+                   close_mosaic=int(c.train.close_mosaic), imgsz=int(c.train.imgsz),
                    batch=int(c.train.batch), nbs=int(c.train.nbs),
                    train_images=len(list((packed / "images" / "train").glob("*.png"))),
                    val_images=len(list((packed / "images" / "val").glob("*.png"))))
@@ -308,11 +311,9 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
         doc["runs"] = runs
         doc["last_pt_identical"] = same_weights(dirs["before"] / "weights" / "last.pt",
                                                 dirs["after"] / "weights" / "last.pt")
-    doc["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
     doc["goal"] = {"max_profile_ratio": GOAL, "met": runs["after"]["profile_ratio"] <= GOAL}
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "train.json", doc)
-    atomic_write_text(out / "train.md", _md(doc))
+    write_record(doc, out, "train", TITLE, _md, note=LOAD_NOTE, started=started)
     log.info("bench train: profile ratio before %.2f, after %.2f; last.pt identical %s -> %s",
-             runs["before"]["profile_ratio"], runs["after"]["profile_ratio"], doc["last_pt_identical"], out / "train.md")
+             runs["before"]["profile_ratio"], runs["after"]["profile_ratio"], doc["last_pt_identical"],
+             out / "train.md")
     return doc
