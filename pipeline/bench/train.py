@@ -279,6 +279,14 @@ def _md(doc: dict[str, Any]) -> list[str]:
           f"`last.pt` weights of the two runs bit-identical: **{doc['last_pt_identical']}** (validation every epoch "
           "and main-thread loading against the settings after); `best.pt` written: before "
           f"{b['best_pt']}, after {a['best_pt']}.", ""]
+    if doc.get("torch_threads", 0) < (doc["machine"].get("cpus") or 0):
+        L += [f"With {doc['torch_threads']} torch thread(s) on {doc['machine']['cpus']} CPUs the steps are slower "
+              "against the parts that run on one thread (loading, NMS and metrics in validation) than with every "
+              "core, so on an otherwise idle machine these ratios would be higher (not measured here).", ""]
+    if b["split_s"]["setup"] > 2 * a["split_s"]["setup"]:
+        L += ["The first run's `setup` is longer, probably because it also holds what the process does only once "
+              "(imports on first use; not separated); the ratio at the profile's length spreads it over that many "
+              "steps.", ""]
     return L
 
 

@@ -295,7 +295,7 @@ class _VariantModelMixin:
         ``random`` (ultralytics' ``Format`` flips BGR with probability ``bgr``, one draw per image, in the main
         process when the loader has no workers), so a skipped validation must draw the same for the training
         augmentations that follow to be the ones of a run that validates every epoch."""
-        for _ in self.test_loader:
+        for _ in getattr(self, "test_loader", None) or ():  # a DDP rank without a val loader draws nothing
             pass
 
     def validate(self) -> tuple[dict | None, float | None]:
