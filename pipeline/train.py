@@ -245,18 +245,37 @@ def train(
     return run_dir
 
 
+def load_callbacks(spec: str | None) -> dict[str, list[Callable[[Any], None]]] | None:
+    """``MODULE:FUNCTION`` -> ``FUNCTION()``, extra ultralytics callbacks ``{event: [fn, ...]}`` (instrumentation:
+    ``python -m pipeline.bench train`` times a run of this stage in its own process); None for None."""
+    if not spec:
+        return None
+    module, _, name = spec.partition(":")
+    if not module or not name:
+        raise ConfigError(f"--callbacks {spec!r}: expected MODULE:FUNCTION")
+    import importlib
+
+    try:
+        factory = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"--callbacks {spec!r}: {exc}") from exc
+    return factory()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``python -m pipeline.train --variant NAME [key=value ...]``."""
+    """Command line: ``python -m pipeline.train --variant NAME [--callbacks MODULE:FUNCTION] [key=value ...]``."""
 
     def extra(parser: Any) -> None:
         parser.add_argument("--run", "--variant", dest="run", required=True,
                             help="run to train (a key of ablation.runs; a seed-0 run is named like its variant)")
+        parser.add_argument("--callbacks", default=None, metavar="MODULE:FUNCTION",
+                            help="extra ultralytics callbacks from FUNCTION() (instrumentation; default: none)")
 
     return run_stage(
         "pipeline.train",
         "Train one run (a variant with a seed) from scratch into <train.out_dir>/<run>/ (resumes an interrupted run). "
         "Reads train.*, model.*, ablation.runs.<run>, its variant and <data.packed_dir>/<mask>/dataset.yaml.",
-        lambda cfg, run: train(cfg, run),
+        lambda cfg, run, callbacks=None: train(cfg, run, callbacks=load_callbacks(callbacks)),
         argv,
         extra,
     )

@@ -3,10 +3,11 @@
 
     python -m pipeline.bench train [--run rgb] [--epochs 0] [--train-sequences 0] [--val-sequences 0] [--threads 0]
 
-Builds the demo data in a temporary folder with the stages' own functions (``synth``, ``ingest``, ``masks``,
-``pack`` of the run's mask kind; the profile's sizes unless ``--train-sequences``/``--val-sequences`` shrink them),
-then trains run ``--run`` twice, back to back in this process, with the real train stage
-(:func:`pipeline.train.train`, :class:`pipeline.yolo.trainer.MotionTrainer`) at the profile's imgsz, batch and nbs:
+Builds the demo data in a temporary folder with the stages themselves (``synth``, ``ingest``, ``masks``, ``pack``
+of the run's mask kind, each in its own process; the profile's sizes unless ``--train-sequences``/``--val-sequences``
+shrink them), then trains run ``--run`` twice, back to back, with the real train stage (``python -m pipeline.train
+--callbacks pipeline.bench.train:split_callbacks``, :class:`pipeline.yolo.trainer.MotionTrainer`) at the profile's
+imgsz, batch and nbs:
 
 - ``before``: the settings of the committed demo: validation after every epoch (``val_every: 1``), batches built in
   the main thread between steps (``prefetch: false``);
@@ -17,8 +18,9 @@ mosaic epochs stays the profile's. ``--threads`` sets ``train.cpu_threads`` for 
 CPU shared with other jobs, two OpenMP threads wait for each other at every parallel region and a step can take
 100x its time alone; one thread degrades gracefully.
 
-Each run's wall time (the whole :func:`pipeline.train.train` call) is split with ultralytics callbacks and wrappers
-on the trainer instance (its behaviour unchanged):
+Each run's wall time (from the stage's call of its ``train`` function to ultralytics' ``on_train_end``; the process
+start is ``process_s``) is split with ultralytics callbacks and wrappers on the trainer instance (its behaviour
+unchanged):
 
 - ``steps``: from ``on_train_batch_start`` to ``on_train_batch_end``: preprocess, forward, loss, backward, the
   optimiser step and the EMA update, per batch;
@@ -40,17 +42,20 @@ those once to the loop of a run of the profile's own length (``profile_steps``):
 have when ``--epochs`` or the sequences shrink the benchmark. Goal: ``profile_ratio`` of ``after`` at most 1.5x.
 One caveat: the prefetch thread loads *during* the steps, so on a saturated CPU it lengthens them a little, which
 lowers the ``after`` ratio; the wall time after/before is the plain measure of what the settings save. For
-reference, ``ratio_separate_floor`` uses the median of 6 steps timed alone right after the run, on mosaic batches
-drawn beforehand (``floor_step_s``).
+reference, ``ratio_separate_floor`` uses the median of 6 steps timed alone at the end of the run (in
+``on_train_end``), on mosaic batches drawn beforehand (``floor_step_s``).
 
 The two runs are also checked for the claim of ``val_every`` and ``prefetch``: their ``last.pt`` weights must be
 bit-identical (``last_pt_identical``). Results to ``reports/bench/train.{json,md}``.
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -59,6 +64,7 @@ from typing import Any, Callable
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.bench.record import machine, write_record
+from pipeline.io import atomic_write_json
 
 log = logging.getLogger(__name__)
 
@@ -92,14 +98,23 @@ def bench_config(cfg: DictConfig, root: Path, epochs: int = 0, train_sequences: 
     return c
 
 
-def build_data(c: DictConfig, kind: str) -> None:
-    """synth, ingest, masks and pack (mask ``kind``) of the bench config, with the stages' own functions."""
-    from pipeline import ingest, masks, pack, synth
+def _stage(module: str, params: Path, *args: str) -> None:
+    """``python -m pipeline.<module> --params params [args]`` (each stage in its own process, as DVC runs it)."""
+    proc = subprocess.run([sys.executable, "-m", f"pipeline.{module}", "--params", str(params), *args],
+                          capture_output=True, text=True)
+    if proc.returncode:
+        raise RuntimeError(f"pipeline.{module} failed ({proc.returncode}): {proc.stderr[-3000:]}")
 
-    synth.run(c)
-    ingest.run(c)
-    masks.run(c)
-    pack.pack(c, kind)
+
+def build_data(c: DictConfig, kind: str, root: Path) -> None:
+    """synth, ingest, masks and pack (mask ``kind``) of the bench config ``c``, each stage in its own process."""
+    params = root / "params_data.yaml"
+    OmegaConf.save(c, params)
+    for module, args in (("synth", ()), ("ingest", ()), ("masks", ()), ("pack", ("--kind", kind))):
+        _stage(module, params, *args)
+
+
+SPLIT_ENV = "PIPELINE_BENCH_TRAIN_SPLIT"  # where split_callbacks() writes the split of the run it instruments
 
 
 class Split:
@@ -113,7 +128,8 @@ class Split:
 
     def callbacks(self) -> dict[str, list[Callable[[Any], None]]]:
         return {"on_train_start": [self.on_train_start], "on_train_epoch_start": [self.on_epoch_start],
-                "on_train_batch_start": [self.on_batch_start], "on_train_batch_end": [self.on_batch_end]}
+                "on_train_batch_start": [self.on_batch_start], "on_train_batch_end": [self.on_batch_end],
+                "on_train_end": [self.on_train_end]}
 
     def _timed(self, part: str, fn: Callable[..., Any], count: str | None = None) -> Callable[..., Any]:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -125,6 +141,19 @@ class Split:
                 if count:
                     setattr(self, count, getattr(self, count) + 1)
         return wrapper
+
+    def on_train_end(self, tr: Any) -> None:
+        """Close the split (the wall time ends here: after ultralytics' final step), time the floor on this
+        trainer, and write it all to ``$PIPELINE_BENCH_TRAIN_SPLIT``."""
+        wall = time.perf_counter() - self.t0
+        replay = self.t.pop("_replay")
+        self.t["other"] = max(wall - sum(v for k, v in self.t.items() if k != "other"), 0.0)
+        doc = {"wall_s": wall, "split_s": dict(self.t), "optimizer_steps": int(tr.optimizer_steps),
+               "batches_per_epoch": len(tr.train_loader), "validations": self.validations - self.skipped,
+               "skipped_validations": self.skipped, "skipped_validation_replay_s": replay,
+               "floor_steps_s": floor_step(tr, FLOOR_STEPS, FLOOR_WARMUP)}
+        atomic_write_json(Path(os.environ[SPLIT_ENV]), doc)
+
 
     def on_train_start(self, tr: Any) -> None:
         self.t["setup"] = time.perf_counter() - self.t0
@@ -158,6 +187,14 @@ class Split:
         self.t["steps"] += self.mark - self.batch_start
 
 
+def split_callbacks() -> dict[str, list[Callable[[Any], None]]]:
+    """The callbacks of a :class:`Split` started now, for ``python -m pipeline.train --callbacks
+    pipeline.bench.train:split_callbacks`` (called right before the stage's ``train``)."""
+    split = Split()
+    split.t0 = time.perf_counter()
+    return split.callbacks()
+
+
 def floor_step(trainer: Any, n: int = FLOOR_STEPS, warmup: int = FLOOR_WARMUP) -> list[float]:
     """Seconds of ``n`` forward+backward+optimiser steps of ``trainer``'s model on mosaic batches of its train set
     (drawn first, so that no loading overlaps a step), after ``warmup`` untimed ones."""
@@ -189,44 +226,47 @@ def profile_steps(cfg: DictConfig) -> int:
     return int(cfg.train.epochs) * max(batches // max(round(int(cfg.train.nbs) / int(cfg.train.batch)), 1), 1)
 
 
-def timed_run(c: DictConfig, run: str, label: str, settings: dict[str, Any],
+def timed_run(c: DictConfig, run: str, label: str, settings: dict[str, Any], root: Path,
               full_steps: int = 0) -> tuple[dict[str, Any], Path]:
-    """Train ``run`` with ``settings`` over train.* into ``<out_dir>/<label>``; its split, floor and run dir.
-    ``full_steps``: the optimiser steps of the profile's own run, for the extrapolated ``profile_ratio``."""
-    from pipeline.train import train
-
+    """Train ``run`` with ``settings`` over train.* into ``<out_dir>/<label>`` (the train stage in its own process,
+    instrumented by :func:`split_callbacks`); its split, floor and ratios, and its run dir. ``full_steps``: the
+    optimiser steps of the profile's own run, for the extrapolated ``profile_ratio``."""
     rc = OmegaConf.create(OmegaConf.to_container(c, resolve=True))
     rc.train.out_dir = str(Path(c.train.out_dir) / label)
     for k, v in settings.items():
         rc.train[k] = v
-    split = Split()
+    params, split_file = root / f"params_{label}.yaml", root / f"split_{label}.json"
+    OmegaConf.save(rc, params)
     log.info("bench train: %s run of %s (%s)", label, run, settings)
-    split.t0 = time.perf_counter()
-    run_dir = train(rc, run, callbacks=split.callbacks())
-    wall = time.perf_counter() - split.t0
-    tr = split.trainer
-    replay = split.t.pop("_replay")
-    accounted = sum(v for k, v in split.t.items() if k != "other")
-    split.t["other"] = max(wall - accounted, 0.0)
-    steps = int(tr.optimizer_steps)
-    floors = floor_step(tr, FLOOR_STEPS, FLOOR_WARMUP)
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pipeline.train", "--params", str(params), "--run", run,
+                           "--callbacks", "pipeline.bench.train:split_callbacks"],
+                          env={**os.environ, SPLIT_ENV: str(split_file)}, capture_output=True, text=True)
+    if proc.returncode:
+        raise RuntimeError(f"pipeline.train failed ({proc.returncode}): {proc.stderr[-3000:]}")
+    process = time.perf_counter() - t
+    sp = json.loads(split_file.read_text())
+    wall, parts, steps = sp["wall_s"], sp["split_s"], int(sp["optimizer_steps"])
+    floors = sp["floor_steps_s"]
     floor = statistics.median(floors)
     per_step = wall / max(steps, 1)
-    fixed = split.t["setup"] + split.t["final_eval"]  # once per run, whatever its length
-    loop_ratio = (wall - fixed) / max(split.t["steps"], 1e-9)
-    in_loop = split.t["steps"] / max(steps, 1)
+    fixed = parts["setup"] + parts["final_eval"]  # once per run, whatever its length
+    loop_ratio = (wall - fixed) / max(parts["steps"], 1e-9)
+    in_loop = parts["steps"] / max(steps, 1)
     full_steps = int(full_steps or steps)
+    run_dir = Path(rc.train.out_dir) / run
     doc = {
         "settings": {k: rc.train[k] for k in ("val_every", "prefetch")},
-        "wall_s": round(wall, 2), "optimizer_steps": steps, "batches_per_epoch": len(tr.train_loader),
-        "validations": split.validations - split.skipped, "skipped_validations": split.skipped,
-        "skipped_validation_replay_s": round(replay, 2),
-        "split_s": {k: round(v, 2) for k, v in split.t.items()},
-        "split_share": {k: round(v / wall, 4) for k, v in split.t.items()},
-        "in_loop_step_s": round(split.t["steps"] / max(steps, 1), 4),
+        "wall_s": round(wall, 2), "process_s": round(process, 2), "optimizer_steps": steps,
+        "batches_per_epoch": sp["batches_per_epoch"], "validations": sp["validations"],
+        "skipped_validations": sp["skipped_validations"],
+        "skipped_validation_replay_s": round(sp["skipped_validation_replay_s"], 2),
+        "split_s": {k: round(v, 2) for k, v in parts.items()},
+        "split_share": {k: round(v / wall, 4) for k, v in parts.items()},
+        "in_loop_step_s": round(in_loop, 4),
         "floor_step_s": round(floor, 4), "floor_steps_s": [round(x, 4) for x in floors],
         "wall_per_step_s": round(per_step, 4),
-        "ratio": round(wall / max(split.t["steps"], 1e-9), 3),
+        "ratio": round(wall / max(parts["steps"], 1e-9), 3),
         "loop_ratio": round(loop_ratio, 3),
         "profile_steps": full_steps,
         "profile_ratio": round(loop_ratio + fixed / max(full_steps * in_loop, 1e-9), 3),
@@ -234,15 +274,6 @@ def timed_run(c: DictConfig, run: str, label: str, settings: dict[str, Any],
         "best_pt": (run_dir / "weights" / "best.pt").is_file(),
     }
     return doc, run_dir
-
-
-def same_weights(a: Path, b: Path) -> bool:
-    """Whether two checkpoints hold bit-identical model tensors (same keys, ``torch.equal`` for each)."""
-    import torch
-    from ultralytics.utils.patches import torch_load
-
-    sa, sb = (torch_load(p, map_location="cpu")["model"].float().state_dict() for p in (a, b))
-    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
 TITLE = "Training throughput"
@@ -255,8 +286,9 @@ def _md(doc: dict[str, Any]) -> list[str]:
          f"Run `{doc['run']}` of the `{doc['profile']}` profile: {doc['epochs']} epochs (close_mosaic "
          f"{doc['close_mosaic']}), imgsz {doc['imgsz']}, batch {doc['batch']}, nbs {doc['nbs']}, "
          f"{doc['torch_threads']} torch thread(s), "
-         f"{doc['train_images']} train / {doc['val_images']} val images (the demo data built by the stages' functions "
-         "in a temporary folder); the two runs back to back in one run of `python -m pipeline.bench train`.", "",
+         f"{doc['train_images']} train / {doc['val_images']} val images (the demo data built by the stages "
+         "in a temporary folder); the two runs back to back (each its own train-stage process) in one run of "
+         "`python -m pipeline.bench train`.", "",
          "| part | before: s | share | after: s | share |", "|---|---|---|---|---|"]
     for k in PARTS:
         L.append(f"| {k} | {b['split_s'][k]:.1f} | {100 * b['split_share'][k]:.1f} % | {a['split_s'][k]:.1f} | "
@@ -305,7 +337,7 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
     with tempfile.TemporaryDirectory(prefix="bench_train_") as td:
         c = bench_config(cfg, Path(td), epochs, train_sequences, val_sequences, threads)
         t = time.perf_counter()
-        build_data(c, kind)
+        build_data(c, kind, Path(td))
         doc["data_build_s"] = round(time.perf_counter() - t, 1)
         packed = Path(c.data.packed_dir) / kind
         doc.update(torch_threads=int(c.train.cpu_threads) or os.cpu_count(), epochs=int(c.train.epochs),
@@ -315,8 +347,10 @@ def bench_train(cfg: DictConfig, out: Path, run: str = "rgb", epochs: int = 0, t
                    val_images=len(list((packed / "images" / "val").glob("*.png"))))
         runs, dirs = {}, {}
         for label, settings in (("before", BEFORE), ("after", after)):
-            runs[label], dirs[label] = timed_run(c, run, label, settings, profile_steps(cfg))
+            runs[label], dirs[label] = timed_run(c, run, label, settings, Path(td), profile_steps(cfg))
         doc["runs"] = runs
+        from pipeline.yolo.trainer import same_weights
+
         doc["last_pt_identical"] = same_weights(dirs["before"] / "weights" / "last.pt",
                                                 dirs["after"] / "weights" / "last.pt")
     doc["goal"] = {"max_profile_ratio": GOAL, "met": runs["after"]["profile_ratio"] <= GOAL}

@@ -174,6 +174,15 @@ class PrefetchInfiniteDataLoader(InfiniteDataLoader):
             worker.join()
 
 
+def same_weights(a: str | Path, b: str | Path) -> bool:
+    """Whether two checkpoints hold bit-identical model tensors (same keys, ``torch.equal`` for each)."""
+    import torch
+    from ultralytics.utils.patches import torch_load
+
+    sa, sb = (torch_load(p, map_location="cpu")["model"].float().state_dict() for p in (a, b))
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
 def read_run_record(run_dir: str | Path) -> dict[str, Any] | None:
     """The resolved config :mod:`pipeline.train` wrote into ``run_dir`` (None if there is none)."""
     path = Path(run_dir) / VARIANT_FILE
