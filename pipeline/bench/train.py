@@ -221,7 +221,8 @@ def floor_step(trainer: Any, n: int = FLOOR_STEPS, warmup: int = FLOOR_WARMUP) -
 
 def profile_steps(cfg: DictConfig) -> int:
     """Optimiser steps of a run at the profile's own size (synthetic data; nbs <= batch: one step per batch)."""
-    n_train = int(cfg.synth.train_sequences) * int(cfg.synth.frames)
+    every = int((cfg.synth.get("sample_every") or {}).get("train", 1) or 1)  # every k-th frame is a training image
+    n_train = int(cfg.synth.train_sequences) * -(-int(cfg.synth.frames) // every)
     batches = -(-n_train // int(cfg.train.batch))
     return int(cfg.train.epochs) * max(batches // max(round(int(cfg.train.nbs) / int(cfg.train.batch)), 1), 1)
 
