@@ -428,7 +428,7 @@ class Check:
         for s in self.plan.latency_sizes:
             cfg = self.cfg_for(s)
             for name in VARIANTS:
-                weights = contracts.weights_path(cfg.train.out_dir, name)
+                weights = contracts.weights_path(cfg.train.out_dir, name, str(cfg.evaluate.weights))
                 t = trained.get(f"{name}@{s}", {})
                 if weights.is_file() and t.get("status") == "ok":
                     out[f"{name}@{s}"] = {"weights": f"trained {t['batches_run']} batches"}
