@@ -500,8 +500,15 @@ def online_packed(packed_root: str | Path, mode: str, kind: str = "dual") -> Pat
 
 
 def online_stats_path(packed: str | Path) -> Path:
-    """Statistics of an online-mask val set (mask IoU against the offline masks, front-end ms per frame)."""
+    """Statistics of an online-mask val set decided by its inputs (frames, mask IoU against the offline masks,
+    failures); the front end's timings are in :func:`online_run_info_path`."""
     return Path(packed) / "online_stats.json"
+
+
+def online_run_info_path(packed_root: str | Path, mode: str) -> Path:
+    """``<data.packed_dir>_online.run/<mode>.json``: what one run of ``online_masks@<mode>`` measured on this machine
+    (front-end ms per frame). Beside the outputs, never inside one, so a rerun on unchanged inputs hashes the same."""
+    return Path(f"{online_root(packed_root)}.run") / f"{mode}.json"
 
 
 # ------------------------------------------------------------------------------------------------------ runs

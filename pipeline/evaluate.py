@@ -208,7 +208,10 @@ def run_online(cfg: Any, variant: str, mode: str) -> dict[str, Any]:
     r6 = lambda x: round(float(x), 6)  # noqa: E731
     out = {"map50": r6(onl.map50), "map50_95": r6(onl.map50_95), "precision": r6(onl.precision),
            "recall": r6(onl.recall), "mask_iou": stats["mask_iou"] if stats["mask_iou"] is not None else 0.0,
-           "frontend_ms": stats["frontend_ms"]["mean"], "frames": stats["frames"]}
+           "frames": stats["frames"]}
+    info = contracts.online_run_info_path(cfg.data.packed_dir, mode)  # timings: this machine's, not a dependency
+    if info.is_file():
+        out["frontend_ms"] = contracts.read_json(info, f"rerun `dvc repro online_masks@{mode}`")["frontend_ms"]["mean"]
     log.info("%s on online masks (%s): mAP50 %.4f, mask IoU with the offline masks %s", variant, mode, onl.map50,
              stats["mask_iou"])
     atomic_write_json(contracts.online_metrics_path(cfg.evaluate.metrics_dir, variant, mode), out)

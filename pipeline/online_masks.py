@@ -14,8 +14,10 @@ Output, per mode and per mask kind of the registry (``masks.kinds``: the front e
 mode): ``<data.packed_dir>_online/<mode>/<kind>/`` (:func:`pipeline.contracts.online_packed`) with
 ``images/val/*.png``, ``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "kind",
 "frames" (packed: the sampled val frames), "frames_replayed" (every val frame), "mask_iou" (mean IoU of the online
-and offline masks of that kind over the packed frames where either is set), "frontend_ms" {"mean", "median"} (this
-machine, every replayed frame), "short_failures", "long_failures"}`` (failures over every replayed frame). evaluate
+and offline masks of that kind over the packed frames where either is set), "short_failures", "long_failures"}``
+(failures over every replayed frame). The front end's ms per frame (this machine, every replayed frame) go to
+``<data.packed_dir>_online.run/<mode>.json`` (:func:`pipeline.contracts.online_run_info_path`), outside the outputs,
+so a rerun on unchanged inputs hashes the same. evaluate
 scores the online-mask set of its variant's kind (``map50_online_<mode>``). Each mode's folder is written beside its
 final place and moved in whole.
 """
@@ -89,8 +91,9 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
                 shutil.copyfile(label, dst)
     a = np.asarray(ms)
     common = {"mode": mode, "frames": packed, "frames_replayed": int(a.size),
-              "frontend_ms": {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)},
               "short_failures": fails["short"], "long_failures": fails["long"]}
+    # run-dependent: the caller writes it to the run-info file, outside the stage's outputs
+    common["frontend_ms"] = {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)}
     return {k: {**common, "kind": k, "mask_iou": round(float(np.mean(ious[k])), 4) if ious[k] else None}
             for k in kinds}
 
@@ -111,9 +114,15 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
         tmp = Path(tempfile.mkdtemp(prefix=f".{m}.", dir=root))
         try:
             stats = replay(cfg, m, tmp)
+            timing = {}
             for kind, st in stats.items():
                 contracts.write_dataset_yaml(tmp / kind, [SPLIT])
-                atomic_write_json(contracts.online_stats_path(tmp / kind), st)
+                timing = st["frontend_ms"]
+                atomic_write_json(contracts.online_stats_path(tmp / kind),
+                                  {k: val for k, val in st.items() if k != "frontend_ms"})
+            info = contracts.online_run_info_path(cfg.data.packed_dir, m)
+            info.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_json(info, {"mode": m, "frontend_ms": timing})
             final = root / m
             if final.exists():
                 shutil.rmtree(final)

@@ -70,6 +70,13 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     stats = online_masks(cfg)
     kinds = list(cfg.masks.kinds)  # every kind in every long mode
     assert list(stats) == [f"{m}/{k}" for m in cfg.evaluate.online_modes for k in kinds]
+    # a rerun on the same inputs writes the same bytes (timings go to the run-info file, outside the outputs)
+    root = contracts.online_root(cfg.data.packed_dir)
+    first = {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    online_masks(cfg)
+    assert {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()} == first and first
+    mode0 = str(cfg.evaluate.online_modes[0])
+    assert json.loads(contracts.online_run_info_path(cfg.data.packed_dir, mode0).read_text())["frontend_ms"]["mean"] > 0
     m = run(cfg, "dual_mga")
     d = cfg.evaluate.metrics_dir
     assert json.loads(contracts.metrics_path(d, "dual_mga").read_text()) == json.loads(json.dumps(m))
