@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from pipeline import contracts, paper
 from pipeline.config import run_stage
@@ -165,6 +165,17 @@ def table_motion_state(entries: Mapping[str, Entry], names: Sequence[str]) -> st
     """AP50 and recall with the ground truth split by motion state (beyond the paper: its mechanism, measured)."""
     header = ["variant", "mAP50 moving %", "Δ moving vs rgb [95 % CI]", "mAP50 static %", "Δ static vs rgb [95 % CI]",
               "recall moving % (seed 0)", "recall static % (seed 0)"]
+    def cells(name: str, e: Entry, vs_rgb: Callable[[str], str]) -> list[str]:
+        return [_name(name, e), _stat(e, "map50_moving"), vs_rgb("map50_moving"), _stat(e, "map50_static"),
+                vs_rgb("map50_static"), _pct(e.metrics, "recall_moving"), _pct(e.metrics, "recall_static")]
+
+    return _table(header, _rows_vs_rgb(entries, names, len(header), cells))
+
+
+def _rows_vs_rgb(entries: Mapping[str, Entry], names: Sequence[str], width: int,
+                 cells: Callable[[str, Entry, Callable[[str], str]], list[str]]) -> list[list[str]]:
+    """One row per evaluated variant of ``names`` (a missing-data row where it failed): ``cells(name, entry,
+    vs_rgb)``, where ``vs_rgb(key)`` is the paired difference to rgb of ``key`` ("(baseline)" on rgb's own row)."""
     base = entries.get("rgb")
     rows = []
     for name in names:
@@ -172,13 +183,10 @@ def table_motion_state(entries: Mapping[str, Entry], names: Sequence[str]) -> st
         if e is None:
             continue
         if not e.ok:
-            rows.append(_missing_row(_name(name, e), e.why, len(header)))
+            rows.append(_missing_row(_name(name, e), e.why, width))
             continue
-        base_cell = name == "rgb"
-        rows.append([_name(name, e), _stat(e, "map50_moving"), "(baseline)" if base_cell else _delta(e, "map50_moving", base),
-                     _stat(e, "map50_static"), "(baseline)" if base_cell else _delta(e, "map50_static", base),
-                     _pct(e.metrics, "recall_moving"), _pct(e.metrics, "recall_static")])
-    return _table(header, rows)
+        rows.append(cells(name, e, lambda key, e=e, b=name == "rgb": "(baseline)" if b else _delta(e, key, base)))
+    return rows
 
 
 def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
@@ -187,22 +195,13 @@ def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
     header = ["variant", "agnostic mAP50 all %", "Δ all vs rgb [95 % CI]", "agnostic AP50 moving %",
               "Δ moving vs rgb [95 % CI]", "agnostic AP50 static %", "Δ static vs rgb [95 % CI]",
               "agnostic recall moving %", "agnostic recall static %", "per-class mAP50 % (for reference)"]
-    base = entries.get("rgb")
-    rows = []
-    for name in names:
-        e = entries.get(name)
-        if e is None:
-            continue
-        if not e.ok:
-            rows.append(_missing_row(_name(name, e), e.why, len(header)))
-            continue
-        b = name == "rgb"
-        cells = [_name(name, e)]
+    def cells(name: str, e: Entry, vs_rgb: Callable[[str], str]) -> list[str]:
+        out = [_name(name, e)]
         for key in ("map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static"):
-            cells += [_stat(e, key), "(baseline)" if b else _delta(e, key, base)]
-        cells += [_stat(e, "recall_agnostic_moving"), _stat(e, "recall_agnostic_static"), _stat(e, "map50")]
-        rows.append(cells)
-    return _table(header, rows)
+            out += [_stat(e, key), vs_rgb(key)]
+        return out + [_stat(e, "recall_agnostic_moving"), _stat(e, "recall_agnostic_static"), _stat(e, "map50")]
+
+    return _table(header, _rows_vs_rgb(entries, names, len(header), cells))
 
 
 def _mask_kind_label(kind: str) -> str:

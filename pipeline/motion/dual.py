@@ -108,6 +108,21 @@ def fused_mask(d_s: np.ndarray, d_l: np.ndarray, params: MaskParams) -> np.ndarr
     return cv2.morphologyEx(inter, cv2.MORPH_CLOSE, params.kernel(params.close_ksize))
 
 
+def check_differences(diffs: Sequence[Optional[np.ndarray]], shape: Optional[tuple[int, int]],
+                      who: str) -> tuple[int, int]:
+    """The frame shape the differences share (``None`` entries = no reference; ``shape`` needed when all are
+    ``None``); ValueError naming ``who`` when one is not uint8 of that shape."""
+    present = [d for d in diffs if d is not None]
+    if shape is None:
+        if not present:
+            raise ValueError(f"{who}: every difference is missing; pass shape=(h, w)")
+        shape = present[0].shape
+    for d in present:
+        if d.dtype != np.uint8 or d.shape != tuple(shape):
+            raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
+    return tuple(shape)
+
+
 def dual_interval_mask(
     diff_short: Optional[np.ndarray],
     diff_long: Optional[np.ndarray],
@@ -119,14 +134,7 @@ def dual_interval_mask(
     ``diff_short``/``diff_long`` are Delta_{t,short} and Delta_{t,long} (uint8, frame t's size) or ``None``
     where that interval has no usable reference; ``shape`` is needed only when both are ``None``.
     """
-    present = [d for d in (diff_short, diff_long) if d is not None]
-    if shape is None:
-        if not present:
-            raise ValueError("dual_interval_mask: both differences are missing; pass shape=(h, w)")
-        shape = present[0].shape
-    for d in present:
-        if d.dtype != np.uint8 or d.shape != tuple(shape):
-            raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
+    shape = check_differences((diff_short, diff_long), shape, "dual_interval_mask")
     d_s = short_mask(diff_short, params, shape)
     d_l = long_mask(diff_long, params, shape)
     if diff_short is None or diff_long is None:

@@ -36,7 +36,7 @@ from typing import Any, Callable, Mapping, Optional
 import cv2
 import numpy as np
 
-from pipeline.motion.dual import MaskParams, MotionMasks, fused_mask, long_mask, short_mask
+from pipeline.motion.dual import MaskParams, MotionMasks, check_differences, fused_mask, long_mask, short_mask
 from pipeline.motion.gmc import HomographyResult, compensated_diff
 
 WARMUP_MODES = ("none", "longest")  # masks.warmup
@@ -184,14 +184,7 @@ def compute_kinds(diff_short: Optional[np.ndarray], diff_long: Optional[np.ndarr
                   kinds: KindsParams, shape: Optional[tuple[int, int]] = None, diff_warm: Optional[np.ndarray] = None,
                   warm_k: int = 0) -> MotionMasks:
     """Every kind of ``kinds`` for one frame from its compensated differences (``None`` = no such reference)."""
-    present = [d for d in (diff_short, diff_long, diff_warm) if d is not None]
-    if shape is None:
-        if not present:
-            raise ValueError("compute_kinds: every difference is missing; pass shape=(h, w)")
-        shape = present[0].shape
-    for d in present:
-        if d.dtype != np.uint8 or d.shape != tuple(shape):
-            raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
+    shape = check_differences((diff_short, diff_long, diff_warm), shape, "compute_kinds")
     x = KindInputs(tuple(shape), params, diff_short, diff_long, short_mask(diff_short, params, shape),
                    long_mask(diff_long, params, shape),
                    diff_warm if (kinds.warmup == "longest" and diff_long is None) else None, int(warm_k))
