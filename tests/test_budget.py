@@ -21,7 +21,8 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     budget = _flat(OmegaConf.to_container(composed("experiment=budget"), resolve=True))
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
     assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.out_dir",
-                      "evaluate.metrics_dir", "export.latency_dir"}
+                      "evaluate.metrics_dir", "export.latency_dir",
+                      "evaluate.online_variants"}  # only the budget's own MGA row
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
     assert budget["train.close_mosaic"] == 3 * demo["train.close_mosaic"]

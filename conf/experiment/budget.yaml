@@ -14,7 +14,10 @@ train:                         # (dict) the demo's schedule, longer
   epochs: 60                   # (int) 3x the demo's 20 epochs (a test keeps the ratio when the demo's changes)
   close_mosaic: 15             # (int) 3x the demo's 5: the same share of the schedule without mosaic
   out_dir: models_budget       # (str) run directories outside the demo's models/ (its figures stage reads all of models/)
+track:                         # (dict) the demo's tracking window (the budget commands do not track)
+  max_frames: 60               # (int) as the demo: frames 1-60 of each val sequence
 evaluate:                      # (dict) outputs apart from the demo's
   metrics_dir: reports/budget/metrics  # (str) metrics, info, summary of the budget runs
+  online_variants: [dual_mga]  # (list[str]) the budget's one deployable MGA row (dual_mga_hull is not among its runs)
 export:                        # (dict) no latency of its own: the budget report's latency section says so
   latency_dir: reports/budget/latency  # (str) never written by the budget commands
