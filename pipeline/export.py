@@ -131,19 +131,46 @@ def nms_borderline(own: Any, i: int, iou: float, tol: float, eps: float) -> bool
     return False
 
 
+def ambiguous_class_boxes(scores: Sequence[np.ndarray], boxes: np.ndarray, conf: float, tol: float) -> np.ndarray:
+    """xyxy boxes of the anchors whose best class may differ between the runtimes: in one of them (``scores``: each
+    runtime's (N, nc) class scores) the two best class scores lie within ``tol`` and the best is within ``tol`` of
+    ``conf`` or above. Such an anchor's detection may carry another class, and so meet NMS against another box, in
+    the other runtime."""
+    from pipeline.yolo.infer import xywh2xyxy
+
+    amb = np.zeros(boxes.shape[0], bool)
+    for sc in scores:
+        if sc.shape[-1] < 2:
+            continue
+        top2 = np.sort(sc, axis=1)[:, -2:]
+        amb |= (top2[:, 1] - top2[:, 0] <= tol) & (top2[:, 1] > conf - tol)
+    return xywh2xyxy(boxes[amb].astype(np.float32)) if amb.any() else np.zeros((0, 4), np.float32)
+
+
+def class_borderline(box: np.ndarray, ambiguous: np.ndarray, eps: float) -> bool:
+    """Whether a detection's box is that of an anchor of :func:`ambiguous_class_boxes` (every corner within
+    ``eps``, the measured box difference)."""
+    if not len(ambiguous):
+        return False
+    return bool((np.abs(ambiguous - box[None, :]).max(1) <= eps + 1e-4).any())
+
+
 def agreement(da: Any, db: Any, op: tuple[float, float, int], match_iou: float, tol: float,
-              eps: float = 0.0) -> tuple[int, int]:
+              eps: float = 0.0, ambiguous: np.ndarray | None = None) -> tuple[int, int]:
     """(matched, borderline) of two runtimes' detections of one frame at operating point ``op``: one-to-one
     matches (same class, IoU >= ``match_iou``), and the unmatched ones that :func:`borderline` (a score at the conf
-    or max_det cut, within ``tol``) or :func:`nms_borderline` (an overlap at the NMS threshold, within box
-    movements of ``eps``) excuses."""
+    or max_det cut, within ``tol``), :func:`nms_borderline` (an overlap at the NMS threshold, within box
+    movements of ``eps``) or :func:`class_borderline` (an anchor whose best class is a tie within ``tol``)
+    excuses."""
     conf, iou, max_det = op
     pairs = _pairs(da, db, match_iou)
+    amb = np.zeros((0, 4), np.float32) if ambiguous is None else ambiguous
     excused = 0
     for own, other, side in ((da, db, 0), (db, da, 1)):
         for i in sorted(set(range(len(own))) - {p[side] for p in pairs}):
             excused += bool(borderline(float(own.scores[i]), conf, max_det, other, tol)
-                            or nms_borderline(own, i, iou, tol, eps))
+                            or nms_borderline(own, i, iou, tol, eps)
+                            or class_borderline(own.boxes[i].astype(np.float32), amb, eps))
     return len(pairs), int(excused)
 
 
@@ -157,8 +184,10 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
     (same class, IoU >= ``match_iou``) instead of row by row.
 
     Detections agree when every detection has a partner, except those whose score lies within the frame's measured
-    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`), or whose overlap with a
-    kept box lies within the measured box difference of the NMS threshold (:func:`nms_borderline`): within the
+    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`), whose overlap with a
+    kept box lies within the measured box difference of the NMS threshold (:func:`nms_borderline`), or whose anchor's
+    two best class scores tie within that difference (:func:`class_borderline`: the class, and so the NMS it meets,
+    may differ): within the
     tolerance either side of a cut is right, so exact set equality there would fail correct exports (issue 21.5).
     """
     from pipeline.yolo.infer import MAX_WH
@@ -186,7 +215,8 @@ def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | No
         d_cls, d_box = max(d_cls, frame_cls), max(d_box, frame_box)
         for op in ops:
             da, db = ref.decode(ya, *op), other.decode(yb, *op)
-            matched, excused = agreement(da, db, op, match_iou, frame_cls, eps)
+            amb = ambiguous_class_boxes((sa, sb), ba, op[0], frame_cls) if ref.head == "yolo" else None
+            matched, excused = agreement(da, db, op, match_iou, frame_cls, eps, amb)
             c = counts[op]
             c[0] += len(da)
             c[1] += len(db)

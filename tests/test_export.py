@@ -217,3 +217,33 @@ def test_parity_tolerates_scores_at_the_threshold_and_the_max_det_cut() -> None:
     r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
     assert r["nms"][0]["one"] == 2 and r["nms"][0]["other"] == 1, r["nms"]
     assert r["nms"][0]["borderline"] == 1 and r["detections_match"]
+
+
+def test_parity_tolerates_a_class_tie_that_changes_nms() -> None:
+    """An anchor whose two best class scores tie within the measured raw difference may take either class; under
+    the other class it meets NMS against another box and is suppressed (seen on the paper test's yolov8s). Away from
+    a tie the same missing detection is a real difference."""
+    from pipeline.export import compare
+
+    frame = [(np.zeros((64, 64, 3), np.uint8), None)]
+    eps = 5e-8
+
+    def tie(first: float, second: float) -> np.ndarray:
+        raw = _raw([(20, 20, 1, 0.9), (21, 20, 0, 0.5)])  # anchor 1 overlaps anchor 0 (IoU ~0.78 > 0.7)
+        raw[0, 4, 1], raw[0, 5, 1] = first, second  # anchor 1's scores of class 0 and class 1
+        return raw
+
+    a, b = tie(0.5 + eps, 0.5), tie(0.5, 0.5 + eps)  # class 0 in one runtime (kept), class 1 in the other (suppressed)
+    r = compare(_stub(a, "one"), _stub(b, "other"), frame, [(0.25, 0.7, 300)], 0.5)
+    assert r["nms"][0]["one"] == 2 and r["nms"][0]["other"] == 1, r["nms"]
+    assert r["nms"][0]["borderline"] == 1 and r["detections_match"]
+    # only the tied anchor's own box is excused, and only a tie within the tolerance makes an anchor ambiguous
+    from pipeline.export import ambiguous_class_boxes, class_borderline
+
+    scores = np.array([[0.5, 0.5 + eps], [0.5, 0.3]], np.float32)
+    boxes = np.array([[20, 20, 8, 8], [50, 50, 8, 8]], np.float32)
+    amb = ambiguous_class_boxes((scores,), boxes, 0.25, 2 * eps)
+    assert amb.tolist() == [[16, 16, 24, 24]]
+    assert class_borderline(np.array([16, 16, 24, 24], np.float32), amb, 1e-4)
+    assert not class_borderline(np.array([46, 46, 54, 54], np.float32), amb, 1e-4)
+    assert not len(ambiguous_class_boxes((scores,), boxes, 0.6, 2 * eps))  # the tie lies under conf
