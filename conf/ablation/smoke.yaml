@@ -15,3 +15,4 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
   dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start
   dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0}         # (run) control: the true moving boxes as the mask
+  dual_mga_hull:          {variant: dual_mga_hull, seed: 0}           # (run) ours on the fused kind dual_hull
