@@ -325,7 +325,7 @@ stages:
             x: recall
             y: precision
             title: PR curve at IoU 0.5 (class mean)
-      outs:  # the run's numbers (not a DVC metric: summarize's headline.json is), what they are about, detections
+      outs:  # the run's numbers (not a DVC metric: summarize's map50.json is), what they are about, detections
         - ${evaluate.metrics_dir}/${key}.json:
             cache: false
         - ${evaluate.metrics_dir}/info/${key}.json:
@@ -349,7 +349,7 @@ stages:
       - ${evaluate.metrics_dir}/summary.json:
           cache: false
     metrics:  # the one DVC metric: each variant's mean mAP50 (`dvc exp show`, `dvc metrics show`)
-      - ${evaluate.metrics_dir}/headline.json:
+      - ${evaluate.metrics_dir}/map50.json:
           cache: false
 
   mask_quality:  # per mask kind and online mode: moving boxes covered by speed, static false motion, background, ghosts, no long reference
@@ -379,7 +379,7 @@ stages:
       - masks.kinds
       - masks.out_dir
       - train.imgsz
-    outs:  # a table read by the report (not a DVC metric: summarize's headline.json is the one)
+    outs:  # a table read by the report (not a DVC metric: summarize's map50.json is the one)
       - ${evaluate.metrics_dir}/mask_quality.json:
           cache: false
 

@@ -608,9 +608,9 @@ def summary_path(metrics_dir: str | Path) -> Path:
 
 
 def headline_path(metrics_dir: str | Path) -> Path:
-    """``{"map50": {"<variant>": mean over its seeds}}`` (stage summarize): the one DVC metric, what
+    """``map50.json``, ``{"<variant>": mean val mAP50 over its seeds}`` (stage summarize): the one DVC metric, what
     ``dvc exp show`` and ``dvc metrics show/diff`` compare; every other number is in the files beside it."""
-    return Path(metrics_dir) / "headline.json"
+    return Path(metrics_dir) / "map50.json"
 
 
 def mask_quality_path(metrics_dir: str | Path) -> Path:

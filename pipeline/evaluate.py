@@ -8,7 +8,7 @@ the run's dataset yaml (``data.yaml``: channels and ``pad_fill``)
 and the motion state of every val box (stage motion_state), and writes (paths: :mod:`pipeline.contracts`)
 
 - ``<evaluate.metrics_dir>/<run>.json``: numbers only (keys :data:`METRIC_KEYS`, plus ``mga_attention`` for MGA
-  variants; not a DVC metric: summarize's ``headline.json`` is);
+  variants; not a DVC metric: summarize's ``map50.json`` is);
 - ``<evaluate.metrics_dir>/info/<run>.json``: what the numbers are about (run, variant, seed, dataset, profile,
   hardware, weights, operating point, speeds): strings and settings, not a metric;
 - ``<evaluate.metrics_dir>/pr/<run>.json``: ``{"pr": [{"recall", "precision"}, ...]}``, the class-mean PR curve

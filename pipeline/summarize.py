@@ -17,7 +17,7 @@ the same data and the same seeded augmentations); ``ci95`` is Student's t interv
 the interval excludes 0 and 0 otherwise (also 0 with a single seed: no interval). ``std`` is the sample standard
 deviation over seeds (null with one seed).
 
-It also writes ``<evaluate.metrics_dir>/headline.json``, ``{"map50": {"<variant>": mean}}``: the project's one DVC
+It also writes ``<evaluate.metrics_dir>/map50.json``, ``{"<variant>": mean mAP50}``: the project's one DVC
 metric, one column per variant, so that ``dvc exp show`` and ``dvc metrics show`` stay readable in a terminal (every
 other number is in summary.json, the per-run files and ``reports/tables.md``).
 """
@@ -66,8 +66,9 @@ def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str,
 
 
 def headline(summary: dict[str, Any]) -> dict[str, Any]:
-    """The DVC metric: each variant's mean val mAP50 over its seeds (``summary.json``'s ``map50.mean``)."""
-    return {"map50": {name: doc["map50"]["mean"] for name, doc in summary.items()}}
+    """The DVC metric, ``map50.json``: each variant's mean val mAP50 over its seeds (``summary.json``'s
+    ``map50.mean``), keyed by variant alone so that ``dvc metrics show`` stays narrow (the file name says what)."""
+    return {name: doc["map50"]["mean"] for name, doc in summary.items()}
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:

@@ -105,15 +105,15 @@ def test_smoke_dag_end_to_end(tmp_path):
         missed = [k for k in t["keys"] if _key_prefix(k.split(".")) == k
                   and not any(k == s or k.startswith(s + ".") or s.startswith(k + ".") for s in static)]
         assert not missed, (t["argv"], missed)
-    # The one DVC metric (headline.json: each variant's mean mAP50) is what `dvc metrics show` and `dvc exp show`
+    # The one DVC metric (map50.json: each variant's mean mAP50) is what `dvc metrics show` and `dvc exp show`
     # list; every other number is a plain JSON output (issue 21: 843 metric columns were unreadable).
     shown = json.loads(subprocess.run(["dvc", "metrics", "show", "--json"], cwd=repo, capture_output=True,
                                       text=True, timeout=120, check=True).stdout)
     files = next(iter(shown.values()))["data"]
-    assert list(files) == ["reports/metrics/headline.json"], list(files)
-    doc = files["reports/metrics/headline.json"]
-    assert "error" not in doc and doc["data"] == {"map50": {v: summary[v]["map50"]["mean"] for v in summary}}
-    assert all(isinstance(x, float) for x in doc["data"]["map50"].values())
+    assert list(files) == ["reports/metrics/map50.json"], list(files)
+    doc = files["reports/metrics/map50.json"]
+    assert "error" not in doc and doc["data"] == {v: summary[v]["map50"]["mean"] for v in summary}
+    assert all(isinstance(x, float) for x in doc["data"].values())
     table = _sh(["dvc", "metrics", "show"], repo, timeout=120)
     assert max(len(line) for line in table.splitlines()) <= 200, table
     exp = json.loads(subprocess.run(["dvc", "exp", "show", "--json"], cwd=repo, capture_output=True, text=True,
@@ -126,8 +126,8 @@ def test_smoke_dag_end_to_end(tmp_path):
     first = _exp_show_screen(repo, 200).splitlines()
     header = next(line for line in first if "Experiment" in line)
     row = next(line for line in first if line.lstrip().startswith("workspace"))
-    end = max(header.find(f"map50.{v}") + len(f"map50.{v}") for v in summary)
-    assert all(f"map50.{v}" in header for v in summary) and "…" not in header[:end] + row[:end], "\n".join(first)
+    end = max(header.find(v) + len(v) for v in summary)
+    assert all(v in header for v in summary) and "…" not in header[:end] + row[:end], "\n".join(first)
     # Offline plots: the HTML template (.dvc/config plots.html_template) inlines vega; no script is fetched.
     _sh(["dvc", "plots", "show"], repo, timeout=300)
     html = (repo / "dvc_plots" / "index.html").read_text()
