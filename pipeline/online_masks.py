@@ -47,9 +47,10 @@ PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 NOT_A_FAILURE = ("missing_reference",)  # the start of a chain is not a failure
 
 
-def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
+def replay(cfg: DictConfig, mode: str, tmp: Path) -> tuple[dict[str, Any], dict[str, float]]:
     """Replay the online front end of long-interval ``mode`` over the val manifest, pack every frame of every mask
-    kind into ``tmp/<kind>`` and return the statistics by kind."""
+    kind into ``tmp/<kind>``; return the statistics by kind (decided by the inputs) and the front end's ms per frame
+    (this machine's: the caller keeps them out of the outputs)."""
     rows = contracts.read_manifest(cfg.data.interim_dir, SPLIT)
     imgsz = int(cfg.train.imgsz)
     fe = make_frontend(cfg, "online", long_mode=mode)
@@ -92,10 +93,9 @@ def replay(cfg: DictConfig, mode: str, tmp: Path) -> dict[str, Any]:
     a = np.asarray(ms)
     common = {"mode": mode, "frames": packed, "frames_replayed": int(a.size),
               "short_failures": fails["short"], "long_failures": fails["long"]}
-    # run-dependent: the caller writes it to the run-info file, outside the stage's outputs
-    common["frontend_ms"] = {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)}
+    timing = {"mean": round(float(a.mean()), 3), "median": round(float(np.median(a)), 3)}
     return {k: {**common, "kind": k, "mask_iou": round(float(np.mean(ious[k])), 4) if ious[k] else None}
-            for k in kinds}
+            for k in kinds}, timing
 
 
 def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
@@ -113,13 +113,10 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
     for m in modes:
         tmp = Path(tempfile.mkdtemp(prefix=f".{m}.", dir=root))
         try:
-            stats = replay(cfg, m, tmp)
-            timing = {}
+            stats, timing = replay(cfg, m, tmp)
             for kind, st in stats.items():
                 contracts.write_dataset_yaml(tmp / kind, [SPLIT])
-                timing = st["frontend_ms"]
-                atomic_write_json(contracts.online_stats_path(tmp / kind),
-                                  {k: val for k, val in st.items() if k != "frontend_ms"})
+                atomic_write_json(contracts.online_stats_path(tmp / kind), st)
             info = contracts.online_run_info_path(cfg.data.packed_dir, m)
             info.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_json(info, {"mode": m, "frontend_ms": timing})
@@ -130,10 +127,10 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         for kind, st in stats.items():
-            out[f"{m}/{kind}"] = st
+            out[f"{m}/{kind}"] = {**st, "frontend_ms": timing}
             log.info("%s: %d val frames, mask IoU with the offline masks %s, front end %.1f ms/frame",
                      contracts.online_packed(cfg.data.packed_dir, m, kind), st["frames"], st["mask_iou"],
-                     st["frontend_ms"]["mean"])
+                     timing["mean"])
     return out
 
 
