@@ -225,11 +225,9 @@ stages:
         - pipeline/yolo/record.py
         - pipeline/yolo/trainer.py
         - pipeline/yolo/yolov8n-mga.yaml
-        # every mask kind (pack@<kind> of masks.kinds): DVC cannot look the run's variant's mask up; the folder holds
-        # the packed sets only (the online ones are beside it, pack's state is in .dvcignore)
-        - ${data.packed_dir}
-      params:  # train.* that define the run; not device / cpu_threads (where it runs: a queued job on GPU k is
-        # restored by `dvc repro` from DVC's run cache, see the README)
+        - ${data.packed_dir}/${item.mask}  # the one packed set the run reads (the run's mask: its variant's, checked)
+      params:  # train.* that define the run; not device / cpu_threads / timing_dir (where it runs and where its
+        # seconds go: a queued job on GPU k is restored by `dvc repro` from DVC's run cache, see the README)
         - data.packed_dir
         - model
         - train.batch
@@ -259,11 +257,7 @@ stages:
         - ${train.out_dir}/${key}/data.yaml
         - ${train.out_dir}/${key}/variant.yaml
         - ${train.out_dir}/${key}/args.yaml
-      plots:  # the training curves: `dvc plots show` (optimizer_steps is a column too)
-        - ${train.out_dir}/${key}/results.csv:
-            x: epoch
-            y: metrics/mAP50(B)
-            title: val mAP50 per epoch
+        - ${train.out_dir}/${key}/results.csv  # the training curves (drawn by the top-level plots below)
 
   evaluate:  # val mAP, P/R at max-F1, moving vs static, MGA attention, params/GFLOPs, COCO cross-check, detections
     foreach: ${ablation.runs}
@@ -291,7 +285,7 @@ stages:
         - pipeline/yolo/yolov8n-mga.yaml
         - ${train.out_dir}/${key}/weights/${evaluate.weights}.pt
         - ${train.out_dir}/${key}/data.yaml
-        - ${data.packed_dir}    # every mask kind's packed set (as train)
+        - ${data.packed_dir}/${item.mask}  # the run's packed set (val images and labels)
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
         - ${evaluate.motion_state_dir}
       params:
@@ -641,6 +635,7 @@ stages:
       - pipeline/schema.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
       - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
+      - ${train.timing_dir}     # validation ms per image and hardware (the runs' timing records)
     params:
       - ablation
       - data.raw_dir
@@ -663,6 +658,7 @@ stages:
       - train.nbs
       - train.optimizer
       - train.out_dir
+      - train.timing_dir
       - train.warmup_epochs
     outs:
       - reports/tables.md:
@@ -718,3 +714,58 @@ plots:
         reports/metrics/pr/rgb.json: precision
         reports/metrics/pr/dual_mga_uniform_pad.json: precision
         reports/metrics/pr/dual_mga.json: precision
+
+# The training curves, one chart per metric, every variant's seed-0 run overlaid (the legend names each run's file:
+# models/<run>/results.csv). `dvc plots show` renders them offline (reports/figures has the same as PNG).
+  - train_box_loss:
+      template: linear
+      title: "training box loss per epoch (seed-0 runs)"
+      x: epoch
+      y:
+        models/rgb/results.csv: train/box_loss
+        models/dual_concat/results.csv: train/box_loss
+        models/short_mga/results.csv: train/box_loss
+        models/long_mga/results.csv: train/box_loss
+        models/dual_mga/results.csv: train/box_loss
+        models/dual_mga_uniform_pad/results.csv: train/box_loss
+        models/dual_mga_oracle/results.csv: train/box_loss
+        models/dual_mga_hull/results.csv: train/box_loss
+  - train_cls_loss:
+      template: linear
+      title: "training classification loss per epoch (seed-0 runs)"
+      x: epoch
+      y:
+        models/rgb/results.csv: train/cls_loss
+        models/dual_concat/results.csv: train/cls_loss
+        models/short_mga/results.csv: train/cls_loss
+        models/long_mga/results.csv: train/cls_loss
+        models/dual_mga/results.csv: train/cls_loss
+        models/dual_mga_uniform_pad/results.csv: train/cls_loss
+        models/dual_mga_oracle/results.csv: train/cls_loss
+        models/dual_mga_hull/results.csv: train/cls_loss
+  - val_map50:
+      template: linear
+      title: "val mAP50 per validated epoch (every 5th and the last) (seed-0 runs)"
+      x: epoch
+      y:
+        models/rgb/results.csv: metrics/mAP50(B)
+        models/dual_concat/results.csv: metrics/mAP50(B)
+        models/short_mga/results.csv: metrics/mAP50(B)
+        models/long_mga/results.csv: metrics/mAP50(B)
+        models/dual_mga/results.csv: metrics/mAP50(B)
+        models/dual_mga_uniform_pad/results.csv: metrics/mAP50(B)
+        models/dual_mga_oracle/results.csv: metrics/mAP50(B)
+        models/dual_mga_hull/results.csv: metrics/mAP50(B)
+  - val_map50_95:
+      template: linear
+      title: "val mAP50-95 per validated epoch (seed-0 runs)"
+      x: epoch
+      y:
+        models/rgb/results.csv: metrics/mAP50-95(B)
+        models/dual_concat/results.csv: metrics/mAP50-95(B)
+        models/short_mga/results.csv: metrics/mAP50-95(B)
+        models/long_mga/results.csv: metrics/mAP50-95(B)
+        models/dual_mga/results.csv: metrics/mAP50-95(B)
+        models/dual_mga_uniform_pad/results.csv: metrics/mAP50-95(B)
+        models/dual_mga_oracle/results.csv: metrics/mAP50-95(B)
+        models/dual_mga_hull/results.csv: metrics/mAP50-95(B)

@@ -79,6 +79,19 @@ def validate_params(cfg: DictConfig, where: str = PARAMS_FILE, overrides: Sequen
     missing = sorted(OmegaConf.missing_keys(typed))
     if missing:
         raise ConfigError(f"{where}: missing keys {missing}; recompose it with `python -m pipeline.compose`")
+    kinds = list(typed.masks.kinds)
+    if not kinds or len(set(kinds)) != len(kinds):
+        raise ConfigError(f"{_source('masks.kinds', where, overrides)}: masks.kinds: {kinds} must name each mask kind "
+                          "once (any non-empty subset of the registry, pipeline/motion/kinds.py)")
+    for name, r in typed.ablation.runs.items():
+        v = typed.ablation.variants.get(r.variant)
+        if v is None:
+            continue  # reported below, with the list of variants
+        if r.mask is None:
+            r.mask = v.mask  # code-built params; composed ones write it out (dvc.yaml reads it)
+        elif r.mask != v.mask:
+            raise ConfigError(f"{_source(f'ablation.runs.{name}.mask', where, overrides)}: ablation.runs.{name}.mask: "
+                              f"{r.mask!r} is not the mask of its variant {r.variant!r} ({v.mask!r})")
     for pattern, allowed in CHOICES.items():
         for key, value in _expand(typed, pattern):
             if value not in allowed:

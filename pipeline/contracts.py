@@ -641,6 +641,29 @@ def info_path(metrics_dir: str | Path, run: str) -> Path:
     return Path(metrics_dir) / "info" / f"{run}.json"
 
 
+def timing_path(timing_dir: str | Path, run: str) -> Path:
+    """A run's machine-dependent record, ``<train.timing_dir>/<run>.json``: ``train`` (seconds, in-run step floor,
+    threads, CPU) and ``evaluate`` (hardware, validation ms per image). Committed, never a DVC output or dependency
+    of a computing stage, so a rerun on another machine leaves ``dvc.lock`` as it was."""
+    return Path(timing_dir) / f"{run}.json"
+
+
+def update_timing(timing_dir: str | Path, run: str, section: str, entries: dict) -> Path:
+    """Set ``section`` of the run's timing record to ``entries`` (the other sections kept); returns the path."""
+    import json
+
+    from pipeline.io import atomic_write_json
+
+    path = timing_path(timing_dir, run)
+    try:
+        doc = json.loads(path.read_text()) if path.is_file() else {}
+    except ValueError:
+        doc = {}  # a record is informative only: an unreadable one is replaced
+    doc[section] = entries
+    atomic_write_json(path, doc)
+    return path
+
+
 def pr_path(metrics_dir: str | Path, run: str) -> Path:
     """``{"pr": [{"recall", "precision"}, ...]}`` at IoU 0.5 (a DVC plot)."""
     return Path(metrics_dir) / "pr" / f"{run}.json"

@@ -10,7 +10,8 @@ and the motion state of every val box (stage motion_state), and writes (paths: :
 - ``<evaluate.metrics_dir>/<run>.json``: numbers only (keys :data:`METRIC_KEYS`, plus ``mga_attention`` for MGA
   variants; not a DVC metric: summarize's ``map50.json`` is);
 - ``<evaluate.metrics_dir>/info/<run>.json``: what the numbers are about (run, variant, seed, dataset, profile,
-  hardware, weights, operating point, speeds): strings and settings, not a metric;
+  weights, operating point): strings and settings, not a metric; the same on any machine (the hardware and the
+  validation ms per image go to the run's timing record, ``<train.timing_dir>/<run>.json``, section ``evaluate``);
 - ``<evaluate.metrics_dir>/pr/<run>.json``: ``{"pr": [{"recall", "precision"}, ...]}``, the class-mean PR curve
   at IoU 0.5 on 101 recall points (a DVC plot);
 - ``<evaluate.metrics_dir>/detections/<run>.json``: the detections (conf >= ``evaluate.qualitative_conf``) on
@@ -291,16 +292,19 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
                                                    "estimate_agreement")},
         "arch": str(v.arch), "mask": str(v.mask), "channels": channels, "fusion": str(v.fusion),
         "pad": str(v.pad), "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})", "profile": str(cfg.profile),
-        "epochs": int(cfg.train.epochs), "imgsz": imgsz, "batch": batch, "hardware": hardware_string(device),
+        "epochs": int(cfg.train.epochs), "imgsz": imgsz, "batch": batch,
         "weights": str(contracts.weights_path(cfg.train.out_dir, variant, str(ev.weights))), "conf": op[0],
         "iou": op[1], "max_det": op[2], "crosscheck_tol": float(ev.crosscheck_tol), "ignored_gt_removed": gt_removed,
-        "ignored_dt_removed": dt_removed, "speed_ms": val.speed,
+        "ignored_dt_removed": dt_removed,
     }
     d = ev.metrics_dir
     atomic_write_json(contracts.pr_path(d, variant), {"pr": pr_rows(val.px, val.prec_values)})
     atomic_write_json(contracts.detections_path(d, variant), qualitative(cfg, val.predictions))
     atomic_write_json(contracts.info_path(d, variant), info)
     atomic_write_json(contracts.metrics_path(d, variant), metrics)
+    # this machine's numbers: beside the outputs, so that a rerun elsewhere leaves dvc.lock unchanged
+    contracts.update_timing(cfg.train.timing_dir, variant, "evaluate",
+                            {"hardware": hardware_string(device), "speed_ms": val.speed})
     log.info("wrote %s: mAP50 %.4f mAP50-95 %.4f P %.4f R %.4f (COCO %.4f / %.4f, crosscheck_ok=%s)",
              contracts.metrics_path(d, variant), val.map50, val.map50_95, val.precision, val.recall, coco["map50"],
              coco["map50_95"], ok)

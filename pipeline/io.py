@@ -86,9 +86,16 @@ def atomic_imwrite(path: str | Path, image: np.ndarray, params: list[int] | None
     import cv2  # local: keeps `pipeline.io` importable without OpenCV for text-only users
 
     path = Path(path)
-    ok, buf = cv2.imencode(path.suffix, image, params or [])
+    what = f"a {getattr(image, 'shape', '?')} {getattr(image, 'dtype', '?')} image as {path.suffix or '(no extension)'}"
+    try:
+        ok, buf = cv2.imencode(path.suffix, image, params or [])
+    except cv2.error as exc:  # an unknown extension or an unsupported shape/dtype raises instead of returning False
+        reason = (str(exc).strip().splitlines() or ["?"])[-1]
+        raise OutputError(f"{path}: OpenCV cannot encode {what} ({reason}); use .png or .jpg and a uint8 "
+                          "image of 1, 3 or 4 channels") from None
     if not ok:
-        raise OSError(f"{path}: OpenCV could not encode a {image.shape} {image.dtype} image as {path.suffix}")
+        raise OutputError(f"{path}: OpenCV could not encode {what}; use .png or .jpg and a uint8 image of 1, 3 or 4 "
+                          "channels")
     atomic_write_bytes(path, buf.tobytes())
 
 

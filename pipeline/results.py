@@ -61,6 +61,12 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
         except (OSError, json.JSONDecodeError) as exc:
             return None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{run}`"
     m = {**docs[1], **docs[0]}
+    timing = contracts.timing_path(cfg.train.timing_dir, run)  # hardware, speed_ms (machine-dependent, optional)
+    if timing.is_file():
+        try:
+            m.update(json.loads(timing.read_text()).get("evaluate") or {})
+        except (OSError, json.JSONDecodeError) as exc:
+            log.warning("%s: unreadable (%s); the run's timings are left out", timing, exc)
     for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
         online = contracts.online_metrics_path(mdir, run, str(mode))
         if online.is_file():

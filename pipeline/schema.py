@@ -120,6 +120,7 @@ class TrainConf:
     val_every: int = MISSING
     prefetch: bool = MISSING
     out_dir: str = MISSING
+    timing_dir: str = MISSING
 
 
 @dataclass
@@ -138,6 +139,7 @@ class VariantConf:
 class RunConf:
     variant: str = MISSING
     seed: int = MISSING
+    mask: Optional[str] = None  # the variant's mask, written out so that dvc.yaml can name the run's packed set
 
 
 @dataclass
@@ -238,14 +240,14 @@ CHOICES: dict[str, tuple[Any, ...]] = {
 written out (this module stays import-light); tests/test_schema.py checks that they agree."""
 
 CHOICES_FROM: dict[str, str] = {
-    "ablation.variants.*.mask": "masks.kinds",
+    "ablation.runs.*.mask": "masks.kinds",
 }
-"""Keys whose values must be among another key's list: a variant's ``mask`` is one of ``masks.kinds`` (which the
-masks stage and a test hold equal to the registry of :mod:`pipeline.motion.kinds`, so that adding a kind edits no
-list here)."""
+"""Keys whose values must be among another key's list: the mask a run reads is one of ``masks.kinds`` (any subset of
+the registry of :mod:`pipeline.motion.kinds`; the masks stage refuses a kind that is not registered). Variants that no
+run uses may name other kinds."""
 
 CHOICES_ALSO: dict[str, tuple[Any, ...]] = {
-    "ablation.variants.*.mask": ("oracle",),
+    "ablation.runs.*.mask": ("oracle",),
 }
 """Values allowed beside a :data:`CHOICES_FROM` list: the oracle control's mask (stage oracle_masks: drawn from the
 ground truth, so not a kind of the registry)."""

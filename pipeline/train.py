@@ -4,11 +4,15 @@
 
 Reads ``train.*``, ``model.*``, ``ablation.runs.<run>`` (variant and training seed) and its variant
 ``ablation.variants.<variant>`` (whose optional ``train`` overrides replace train.* for that variant: a peer's own
-recipe); reads the packed dataset of the variant's mask (``<data.packed_dir>/<mask>/dataset.yaml``). Writes the run
+recipe, or ``mask_dropout: p``, the recipe beyond the paper of :class:`pipeline.yolo.data.MaskDropout`, which goes
+into the run's data.yaml instead of ultralytics' arguments); reads the packed dataset of the variant's mask (``<data.packed_dir>/<mask>/dataset.yaml``). Writes the run
 directory ``<train.out_dir>/<run>/``:
 ``weights/best.pt``, ``weights/last.pt``, ``results.csv``, ``args.yaml`` (ultralytics), ``data.yaml`` (the dataset
 yaml of this run: ``channels`` 3 or 4 and the variant's ``pad_fill``) and ``variant.yaml`` (the resolved variant,
-training, model and data settings; what decides whether an interrupted run may be resumed).
+training, model and data settings; what decides whether an interrupted run may be resumed). Beside the outputs, the
+run's seconds and its in-run step time (the floor: the median forward+backward+optimiser step, measured in the run)
+go to ``<train.timing_dir>/<run>.json`` (committed with the run's metrics, read by no stage: a rerun on another
+machine leaves ``dvc.lock`` as it was).
 
 Schedule: ``train.nbs`` is ultralytics' nominal batch: gradients are accumulated over ``round(nbs / batch)`` batches
 before each optimiser step. ``train.cpu_threads`` sets torch's intra-op threads for CPU training after ultralytics'
@@ -41,6 +45,7 @@ log = logging.getLogger("pipeline.train")
 
 RECORD_VERSION = 2  # bump when the meaning of a run changes, so old unfinished runs are not resumed
 # train.* keys passed to ultralytics unchanged (the rest of train.* is ours: out_dir).
+RECIPE_KEYS = ("mask_dropout",)  # the variant's train.* keys that are ours, not ultralytics' (they go into data.yaml)
 TRAIN_KEYS = (
     "epochs", "batch", "nbs", "imgsz", "optimizer", "lr0", "warmup_epochs", "device", "workers", "close_mosaic",
     "mosaic", "hsv_h", "hsv_s", "hsv_v", "fliplr", "patience", "plots",
@@ -90,8 +95,10 @@ def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | Non
     }
 
 
-def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequence[int]) -> Path:
-    """The run's dataset yaml: the packed one with ``channels`` and ``pad_fill`` of the variant.
+def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequence[int],
+                    recipe: Mapping[str, Any] | None = None) -> Path:
+    """The run's dataset yaml: the packed one with ``channels`` and ``pad_fill`` of the variant, and the variant's
+    :data:`RECIPE_KEYS` when set (absent otherwise, so a paper row's yaml is unchanged).
 
     Split paths are relative to the yaml (no ``path`` key; ultralytics then resolves against the yaml's folder, from
     any CWD). ``label_cache_dir: .`` keeps ultralytics' label cache in the run directory instead of inside the
@@ -104,10 +111,37 @@ def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequen
         if src.get(split):
             doc[split] = Path(os.path.relpath((packed / src[split]).resolve(), run_dir.resolve())).as_posix()
     doc.update(names=src["names"], channels=int(channels), pad_fill=[int(x) for x in pad_fill], label_cache_dir=".")
+    doc.update({k: v for k, v in (recipe or {}).items() if v})
     path = run_dir / "data.yaml"
     atomic_write_text(path, "# Written by pipeline.train for this run (see its module docstring).\n"
                       + OmegaConf.to_yaml(OmegaConf.create(doc)))
     return path
+
+
+def recipe_of(variant: Mapping[str, Any], name: str) -> dict[str, Any]:
+    """The variant's :data:`RECIPE_KEYS` (checked: ``mask_dropout`` in [0, 1) and only for a motion-channel model)."""
+    recipe = {k: (variant.get("train") or {})[k] for k in RECIPE_KEYS if k in (variant.get("train") or {})}
+    p = recipe.get("mask_dropout")
+    if p is not None:
+        if not isinstance(p, (int, float)) or not 0.0 <= float(p) < 1.0:
+            raise ConfigError(f"ablation.variants.{name}.train.mask_dropout: {p!r} must be a number in [0, 1)")
+        if p and int(variant.get("channels", 3)) <= 3:
+            raise ConfigError(f"ablation.variants.{name}.train.mask_dropout: {p} on a {variant.get('channels')}-channel "
+                              "variant, which has no motion channel to drop")
+        recipe["mask_dropout"] = float(p)
+    return recipe
+
+
+def write_timing(timing_dir: str | Path, run: str, run_dir: Path) -> Path | None:
+    """Copy the run's ``info.json`` (seconds, step floor, machine) into its timing record, section ``train``."""
+    import json
+
+    from pipeline.yolo.trainer import INFO_FILE
+
+    src = run_dir / INFO_FILE
+    if not src.is_file():
+        return None
+    return contracts.update_timing(timing_dir, run, "train", json.loads(src.read_text()))
 
 
 def _clear_run(run_dir: Path) -> None:
@@ -203,7 +237,8 @@ def train(
         _clear_run(run_dir)
         shutil.rmtree(resume_dir(run_dir), ignore_errors=True)
     run_dir.mkdir(parents=True, exist_ok=True)
-    data_yaml = write_data_yaml(run_dir, packed, int(v["channels"]), record["pad_fill"])
+    recipe = recipe_of(v, record["variant_name"])
+    data_yaml = write_data_yaml(run_dir, packed, int(v["channels"]), record["pad_fill"], recipe)
     atomic_write_text(run_dir / VARIANT_FILE, OmegaConf.to_yaml(OmegaConf.create(record)))
 
     t = record["train"]
@@ -227,7 +262,8 @@ def train(
             device=device,
         )
         # the variant's own recipe (e.g. RT-DETR's optimizer, or its deterministic/amp notes) wins over train.*
-        overrides.update({k: val for k, val in (v.get("train") or {}).items() if k not in ("cpu_threads", "out_dir")})
+        overrides.update({k: val for k, val in (v.get("train") or {}).items()
+                          if k not in ("cpu_threads", "out_dir", "timing_dir", *RECIPE_KEYS)})
     cls = trainer_class(v)
     trainer = cls(overrides=overrides, variant=v, mga_hidden=int(record["model"]["mga_hidden"]),
                   cpu_threads=int(t.get("cpu_threads", 0)), val_every=int(t.get("val_every", 1)),
@@ -242,6 +278,9 @@ def train(
     log.info("%s: training %s (%s) on %s for %s epochs", name, model_yaml, v, data_yaml, t["epochs"])
     trainer.train()
     shutil.rmtree(resume_dir(run_dir), ignore_errors=True)  # finished: nothing left to resume
+    timing_dir = cfg.train.get("timing_dir")
+    if timing_dir:
+        log.info("%s: seconds and step floor in %s", name, write_timing(timing_dir, name, run_dir))
     return run_dir
 
 

@@ -38,4 +38,53 @@ def test_choices_agree_with_the_code():
 
 def test_mask_choices_follow_masks_kinds():
     assert "ablation.variants.*.mask" not in schema.CHOICES
-    assert schema.CHOICES_FROM["ablation.variants.*.mask"] == "masks.kinds"
+    assert schema.CHOICES_FROM["ablation.runs.*.mask"] == "masks.kinds"
+
+
+def _demo():
+    from omegaconf import OmegaConf
+
+    from pipeline.config import compose_params
+
+    return OmegaConf.create(compose_params([]))
+
+
+def test_masks_kinds_may_be_a_subset_when_the_runs_read_only_those():
+    from pipeline.config import validate_params
+
+    cfg = _demo()
+    cfg.masks.kinds = ["dual"]
+    cfg.ablation.runs = {"rgb": {"variant": "rgb", "seed": 0, "mask": "dual"},
+                         "dual_mga": {"variant": "dual_mga", "seed": 0, "mask": "dual"},
+                         "dual_mga_oracle": {"variant": "dual_mga_oracle", "seed": 0, "mask": "oracle"}}
+    typed = validate_params(cfg)
+    assert list(typed.masks.kinds) == ["dual"]
+
+
+def test_a_run_whose_mask_is_not_computed_is_refused_in_one_line():
+    import pytest
+
+    from pipeline.config import ConfigError, validate_params
+
+    cfg = _demo()
+    cfg.masks.kinds = ["dual"]
+    with pytest.raises(ConfigError, match=r"ablation.runs.short_mga.mask: 'short' is not one of masks.kinds") as e:
+        validate_params(cfg)
+    assert "\n" not in str(e.value)
+    cfg = _demo()
+    cfg.masks.kinds = ["dual", "dual"]
+    with pytest.raises(ConfigError, match="each mask kind once"):
+        validate_params(cfg)
+
+
+def test_a_run_names_its_variants_mask_or_is_refused():
+    import pytest
+
+    from pipeline.config import ConfigError, validate_params
+
+    cfg = _demo()
+    cfg.ablation.runs.rgb.mask = "short"
+    with pytest.raises(ConfigError, match=r"ablation.runs.rgb.mask: 'short' is not the mask of its variant 'rgb'"):
+        validate_params(cfg)
+    del cfg.ablation.runs.rgb["mask"]  # code-built params: filled in from the variant
+    assert validate_params(cfg).ablation.runs.rgb.mask == "dual"

@@ -393,3 +393,63 @@ def test_train_outputs_hash_the_same_in_two_checkouts(tiny, tmp_path: Path, monk
         info = json.loads((run / "info.json").read_text())
         assert set(info["epoch_seconds"]) == {"1", "2"} and info["date"] and "git" in info
     assert hashes[0] == hashes[1]
+
+
+def test_mask_dropout_recipe_reaches_the_data_yaml_and_only_the_variant_that_asks(tiny):
+    """The recipe beyond the paper is one variant key (train.mask_dropout): it goes into the run's data.yaml (not to
+    ultralytics, which would refuse it), the training loader drops masks, and a paper row's yaml has no such key."""
+    import yaml
+
+    from pipeline.yolo.data import MaskDropout
+
+    cfg, packed = tiny
+    OmegaConf.set_struct(cfg, False)
+    cfg.ablation.variants.dual_mga.train = {"mask_dropout": 0.5}
+    seen = {}
+    run = train(cfg, "dual_mga", packed_dir=packed, callbacks={"on_train_start": [
+        lambda t: seen.update(tf=[type(x).__name__ for x in t.train_loader.dataset.transforms.transforms],
+                              val=[type(x).__name__ for x in t.test_loader.dataset.transforms.transforms])]})
+    assert yaml.safe_load((run / "data.yaml").read_text())["mask_dropout"] == 0.5
+    assert seen["tf"][-2:] == [MaskDropout.__name__, "Format"] and MaskDropout.__name__ not in seen["val"]
+    plain = train(cfg, "rgb", packed_dir=packed)
+    assert "mask_dropout" not in yaml.safe_load((plain / "data.yaml").read_text())
+
+
+@pytest.mark.parametrize("p, match", [(1.0, r"must be a number in \[0, 1\)"), ("half", "must be a number"),
+                                      (0.3, "no motion channel to drop")])
+def test_bad_mask_dropout_is_refused_in_one_line(tiny, p, match):
+    cfg, packed = tiny
+    OmegaConf.set_struct(cfg, False)
+    name = "rgb" if match.startswith("no motion") else "dual_mga"
+    cfg.ablation.variants[name].train = {"mask_dropout": p}
+    with pytest.raises(ConfigError, match=match) as e:
+        train(cfg, name, packed_dir=packed)
+    assert f"ablation.variants.{name}.train.mask_dropout" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_timing_record_holds_the_step_floor_outside_the_outputs(tiny, tmp_path: Path):
+    """The run's seconds and in-run step floor go to <train.timing_dir>/<run>.json, not into a DVC output."""
+    import json
+
+    cfg, packed = tiny
+    OmegaConf.set_struct(cfg, False)
+    cfg.train.timing_dir = str(tmp_path / "timing")
+    run = train(cfg, "rgb", packed_dir=packed)
+    doc = json.loads((tmp_path / "timing" / "rgb.json").read_text())["train"]
+    assert doc["floor_step_seconds"] > 0 and doc["timed_batches"] >= 1 and doc["optimizer_steps"] >= 1
+    assert doc["torch_threads"] >= 1 and doc["train_seconds"] >= doc["floor_step_seconds"]
+    assert not any(p.name == "rgb.json" for p in run.rglob("*.json"))
+
+
+def test_ddp_with_skipped_validations_and_early_stopping_is_refused():
+    """Under DDP the ranks could disagree on a skipped validation when early stopping may stop (ultralytics updates
+    the stopper on rank 0 only) and hang: val_every > 1 with patience > 0 on several devices is refused."""
+    import inspect
+
+    from pipeline.yolo.trainer import _VariantModelMixin, check_ddp_validation
+
+    with pytest.raises(ValueError, match="val_every 5 with patience 3 on 2 devices"):
+        check_ddp_validation(2, 5, 3)
+    for agreed in ((2, 1, 3), (2, 5, 0), (0, 5, 3), (1, 5, 3)):  # every epoch validated / no stopper / one process
+        check_ddp_validation(*agreed)
+    assert "check_ddp_validation(self.world_size" in inspect.getsource(_VariantModelMixin.__init__)

@@ -5,7 +5,7 @@ defaults:
   - base
   - _self_
 
-runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
-  rgb:                    {variant: rgb, seed: 0}                     # (run) baseline, seed 0
-  dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours, seed 0
-  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0}         # (run) control (ceiling, not deployable), seed 0
+runs:                 # (dict[str, run]) run name -> {variant, seed (training seed), mask (the variant's, for dvc.yaml)}
+  rgb:                    {variant: rgb, seed: 0, mask: dual}                     # (run) baseline, seed 0
+  dual_mga:               {variant: dual_mga, seed: 0, mask: dual}                # (run) ours, seed 0
+  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0, mask: oracle}         # (run) control (ceiling, not deployable), seed 0

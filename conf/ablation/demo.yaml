@@ -9,26 +9,26 @@ defaults:
   - base
   - _self_
 
-runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
-  rgb:                    {variant: rgb, seed: 0}                     # (run) Table I/II baseline, seed 0
-  rgb_s1:                 {variant: rgb, seed: 1}                     # (run) seed 1
-  rgb_s2:                 {variant: rgb, seed: 2}                     # (run) seed 2
-  dual_concat:            {variant: dual_concat, seed: 0}             # (run) Table II row 4, seed 0
-  dual_concat_s1:         {variant: dual_concat, seed: 1}             # (run) seed 1
-  dual_concat_s2:         {variant: dual_concat, seed: 2}             # (run) seed 2
-  dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours, seed 0
-  dual_mga_s1:            {variant: dual_mga, seed: 1}                # (run) seed 1
-  dual_mga_s2:            {variant: dual_mga, seed: 2}                # (run) seed 2
-  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2, seed 0
-  short_mga_s1:           {variant: short_mga, seed: 1}               # (run) seed 1
-  short_mga_s2:           {variant: short_mga, seed: 2}               # (run) seed 2
-  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3, seed 0
-  long_mga_s1:            {variant: long_mga, seed: 1}                # (run) seed 1
-  long_mga_s2:            {variant: long_mga, seed: 2}                # (run) seed 2
-  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0}         # (run) control (ceiling, not deployable), seed 0
-  dual_mga_oracle_s1:     {variant: dual_mga_oracle, seed: 1}         # (run) seed 1
-  dual_mga_oracle_s2:     {variant: dual_mga_oracle, seed: 2}         # (run) seed 2
-  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
+runs:                 # (dict[str, run]) run name -> {variant, seed (training seed), mask (the variant's, for dvc.yaml)}
+  rgb:                    {variant: rgb, seed: 0, mask: dual}                     # (run) Table I/II baseline, seed 0
+  rgb_s1:                 {variant: rgb, seed: 1, mask: dual}                     # (run) seed 1
+  rgb_s2:                 {variant: rgb, seed: 2, mask: dual}                     # (run) seed 2
+  dual_concat:            {variant: dual_concat, seed: 0, mask: dual}             # (run) Table II row 4, seed 0
+  dual_concat_s1:         {variant: dual_concat, seed: 1, mask: dual}             # (run) seed 1
+  dual_concat_s2:         {variant: dual_concat, seed: 2, mask: dual}             # (run) seed 2
+  dual_mga:               {variant: dual_mga, seed: 0, mask: dual}                # (run) ours, seed 0
+  dual_mga_s1:            {variant: dual_mga, seed: 1, mask: dual}                # (run) seed 1
+  dual_mga_s2:            {variant: dual_mga, seed: 2, mask: dual}                # (run) seed 2
+  short_mga:              {variant: short_mga, seed: 0, mask: short}               # (run) Table II row 2, seed 0
+  short_mga_s1:           {variant: short_mga, seed: 1, mask: short}               # (run) seed 1
+  short_mga_s2:           {variant: short_mga, seed: 2, mask: short}               # (run) seed 2
+  long_mga:               {variant: long_mga, seed: 0, mask: long}                # (run) Table II row 3, seed 0
+  long_mga_s1:            {variant: long_mga, seed: 1, mask: long}                # (run) seed 1
+  long_mga_s2:            {variant: long_mga, seed: 2, mask: long}                # (run) seed 2
+  dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0, mask: oracle}         # (run) control (ceiling, not deployable), seed 0
+  dual_mga_oracle_s1:     {variant: dual_mga_oracle, seed: 1, mask: oracle}         # (run) seed 1
+  dual_mga_oracle_s2:     {variant: dual_mga_oracle, seed: 2, mask: oracle}         # (run) seed 2
+  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0, mask: dual}    # (run) Table III
   # one seed (issue 19 item 4: 3 seeds only if the oracle row shows a better cue helps at this budget; in the 2026-12-18
   # demo run its mAP50 difference to rgb, +2.8 [-5.7, +11.4], is not shown)
-  dual_mga_hull:          {variant: dual_mga_hull, seed: 0}           # (run) ours on the fused kind dual_hull
+  dual_mga_hull:          {variant: dual_mga_hull, seed: 0, mask: dual_hull}           # (run) ours on the fused kind dual_hull

@@ -13,14 +13,14 @@ variants:             # (dict[str, variant]) name -> variant
   yolo11n:              {arch: yolo11n,  mask: dual, channels: 3, fusion: none, pad: channel_aware}  # (variant) Table I peer
   rtdetr_l:             {arch: rtdetr-l, mask: dual, channels: 3, fusion: none, pad: channel_aware, train: {optimizer: AdamW, lr0: 0.0001, weight_decay: 0.0001, warmup_epochs: 3.0, deterministic: false, amp: false}, export: {parity_atol: 0.01}}  # (variant) Table I peer, its own recipe; parity bound 10x: 6 decoder layers of attention over 300 queries (measured 6e-3 px at 64 px, untrained)
 
-runs:                 # (dict[str, run]) run name -> {variant, seed (training seed)}
-  rgb:                    {variant: rgb, seed: 0}                     # (run) Table I/II baseline
-  short_mga:              {variant: short_mga, seed: 0}               # (run) Table II row 2
-  long_mga:               {variant: long_mga, seed: 0}                # (run) Table II row 3
-  dual_concat:            {variant: dual_concat, seed: 0}             # (run) Table II row 4
-  dual_mga:               {variant: dual_mga, seed: 0}                # (run) ours
-  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
-  dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0}  # (run) identity-like MGA start
-  yolov8s:                {variant: yolov8s, seed: 0}                 # (run) Table I peer
-  yolo11n:                {variant: yolo11n, seed: 0}                 # (run) Table I peer
-  rtdetr_l:               {variant: rtdetr_l, seed: 0}                # (run) Table I peer
+runs:                 # (dict[str, run]) run name -> {variant, seed (training seed), mask (the variant's, for dvc.yaml)}
+  rgb:                    {variant: rgb, seed: 0, mask: dual}                     # (run) Table I/II baseline
+  short_mga:              {variant: short_mga, seed: 0, mask: short}               # (run) Table II row 2
+  long_mga:               {variant: long_mga, seed: 0, mask: long}                # (run) Table II row 3
+  dual_concat:            {variant: dual_concat, seed: 0, mask: dual}             # (run) Table II row 4
+  dual_mga:               {variant: dual_mga, seed: 0, mask: dual}                # (run) ours
+  dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0, mask: dual}    # (run) Table III
+  dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0, mask: dual}  # (run) identity-like MGA start
+  yolov8s:                {variant: yolov8s, seed: 0, mask: dual}                 # (run) Table I peer
+  yolo11n:                {variant: yolo11n, seed: 0, mask: dual}                 # (run) Table I peer
+  rtdetr_l:               {variant: rtdetr_l, seed: 0, mask: dual}                # (run) Table I peer

@@ -14,6 +14,7 @@ train:                         # (dict) the demo's schedule, longer
   epochs: 60                   # (int) 3x the demo's 20 epochs (a test keeps the ratio when the demo's changes)
   close_mosaic: 15             # (int) 3x the demo's 5: the same share of the schedule without mosaic
   out_dir: models_budget       # (str) run directories outside the demo's models/ (its figures stage reads all of models/)
+  timing_dir: reports/budget/timing  # (str) the budget runs' seconds and step floors
 track:                         # (dict) the demo's tracking window (the budget commands do not track)
   max_frames: 60               # (int) as the demo: frames 1-60 of each val sequence
 evaluate:                      # (dict) outputs apart from the demo's

@@ -19,6 +19,11 @@ How each geometric fill is made per-channel:
 * :class:`ChannelAwareHSV`: stock :class:`RandomHSV` applied to the first three (colour) channels only, so a 4-channel
   run gets exactly the colour jitter an RGB run gets (same random draws) and the motion channel stays bit-identical.
 
+Beyond the paper, one training recipe lives here too: :class:`MaskDropout` (dataset key ``mask_dropout`` = p) sets the
+motion channel of a fraction p of the training images to its "no motion" fill after mosaic and the geometric
+augmentations, so that a motion-guided model also learns to find targets where the mask says nothing (static ones).
+Absent or 0: the transform is not built and a run draws exactly what it drew before.
+
 :class:`ChannelAwareDataset` builds the stock pipeline (``super().build_transforms``) and swaps these in, so every
 other stock transform and its hyper-parameters stay untouched; ``close_mosaic`` calls ``build_transforms`` again and so
 keeps them.
@@ -26,6 +31,7 @@ keeps them.
 from __future__ import annotations
 
 import logging
+import random
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -184,6 +190,30 @@ class ChannelAwareHSV(RandomHSV):
         return labels
 
 
+class MaskDropout:
+    """With probability ``p``, set every channel after the colour ones to its pad fill (0: "no motion").
+
+    Placed right before ultralytics' ``Format``, i.e. after mosaic, perspective, HSV and flips, so that it acts on the
+    image the network sees. One draw from Python's ``random`` per image (the stream ultralytics' augmentations use,
+    seeded per run and per loader worker).
+    """
+
+    def __init__(self, p: float, fill: Sequence[int], colour_channels: int = 3) -> None:
+        if not 0.0 <= float(p) < 1.0:
+            raise ValueError(f"mask_dropout must be in [0, 1), got {p}")
+        self.p, self.fill, self.colour_channels = float(p), tuple(int(v) for v in fill), int(colour_channels)
+
+    def __call__(self, labels: dict[str, Any]) -> dict[str, Any]:
+        img = labels["img"]
+        if random.random() < self.p and img.ndim == 3 and img.shape[2] > self.colour_channels:
+            for c in range(self.colour_channels, img.shape[2]):
+                img[..., c] = self.fill[c] if c < len(self.fill) else 0
+        return labels
+
+    def __repr__(self) -> str:
+        return f"MaskDropout(p={self.p})"
+
+
 def _swap_transforms(root: Compose, fill: tuple[int, ...]) -> Compose:
     """Replace every stock Mosaic/RandomPerspective/RandomHSV/LetterBox in the composed tree by its channel-aware
     subclass, keeping the instances' settings and the sharing between branches (MixUp, CutMix and CopyPaste reuse the
@@ -224,6 +254,7 @@ class ChannelAwareDataset(YOLODataset):
     * ``pad_fill``: one fill value per channel (or a scalar); absent or None: channel-aware,
       :func:`pipeline.contracts.pad_fill` (114 in the colour channels, 0 in the motion channel; stock ultralytics
       fills 114 everywhere, which a ``uniform`` variant asks for with ``[114, 114, 114, 114]``).
+    * ``mask_dropout``: p of :class:`MaskDropout` for the training images (absent or 0: none).
     * ``label_cache_dir``: where the ``<split>.cache`` label cache goes, relative to the yaml file (or absolute).
       Stock ultralytics writes it beside the labels, i.e. inside the packed dataset, which is the DVC output of
       ``pack``: writing there would make DVC see a modified output and rerun ``pack``. Default: stock location.
@@ -235,8 +266,13 @@ class ChannelAwareDataset(YOLODataset):
         super().__init__(*args, data=data, **kwargs)
 
     def build_transforms(self, hyp: Any) -> Compose:
-        """The stock pipeline with the channel-aware transforms swapped in (called again by ``close_mosaic``)."""
-        return _swap_transforms(super().build_transforms(hyp), self.pad_fill)
+        """The stock pipeline with the channel-aware transforms swapped in (called again by ``close_mosaic``), and
+        :class:`MaskDropout` before ``Format`` when the dataset asks for it (training only)."""
+        transforms = _swap_transforms(super().build_transforms(hyp), self.pad_fill)
+        p = float(self.data.get("mask_dropout") or 0.0)
+        if p > 0 and self.augment:
+            transforms.insert(len(transforms.transforms) - 1, MaskDropout(p, self.pad_fill))
+        return transforms
 
     def _label_cache_path(self, cache_path: Path) -> Path:
         where = self.data.get("label_cache_dir")

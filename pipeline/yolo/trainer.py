@@ -10,19 +10,22 @@ each worker rebuilds the trainer as ``cls(cfg, overrides=args, _callbacks=callba
 rides along as a (no-op) callback, :class:`VariantRecord`, the one piece of trainer state ultralytics ships to its
 workers. The training loop itself is ultralytics' own (no copy, no monkeypatching).
 
-Throughput (issue 22; ``python -m pipeline.bench train`` measures it), none of which changes what is learned:
+Throughput (``python -m pipeline.bench train`` measures it), none of which changes what is learned:
 
 * ``val_every`` = k: validate after every k-th epoch and after the last (ultralytics validates every epoch when
   ``val=True``). A skipped epoch's val columns in results.csv are NaN and it is never a ``best.pt`` candidate.
   Validation draws from Python's ``random`` (one draw per val image, in ultralytics' ``Format``), which the training
   augmentations share; a skipped validation still loads the val images (no inference) so that it draws the same,
-  and ``last.pt`` is bit-identical to a run that validates every epoch (tests/test_train.py checks it).
+  and ``last.pt`` is bit-identical to a run that validates every epoch (tests/test_train.py checks it). Under DDP
+  with early stopping (``patience`` > 0) the ranks could disagree on a skipped validation (ultralytics updates the
+  stopper on rank 0 only) and hang in its collectives, so that combination is refused.
 * ``prefetch``: with 0 loader workers (ultralytics' choice on the CPU) a background thread builds the next batches
   of the epoch while the main thread runs forward/backward. Only that thread draws from ``random``/``np.random``
   (augmentation), in the same order as the main thread did, so the batches are the same as without it.
 
 Outputs that hash the same on a rerun: results.csv's ``time`` column is NaN (the seconds go to ``<run>/info.json``,
-which no stage reads); ``args.yaml`` and the final ``best.pt``/``last.pt`` carry paths relative to the working
+which no stage reads, with the in-run step floor: the median seconds from ``on_train_batch_start`` to
+``on_train_batch_end``, i.e. forward, loss, backward and, once per accumulation, the optimiser step); ``args.yaml`` and the final ``best.pt``/``last.pt`` carry paths relative to the working
 directory and no date or git record (:func:`normalise_checkpoint`).
 """
 from __future__ import annotations
@@ -210,6 +213,28 @@ class VariantRecord:
         return next((c for c in (callbacks or {}).get(cls.EVENT, []) if isinstance(c, cls)), None)
 
 
+def check_ddp_validation(world_size: int, val_every: int, patience: int) -> None:
+    """Refuse ``val_every`` > 1 with early stopping under DDP: :meth:`validation_due` reads the stopper, which
+    ultralytics updates on rank 0 only, so the ranks could disagree on a skipped validation and hang."""
+    if world_size > 1 and val_every > 1 and patience > 0:
+        raise ValueError(f"val_every {val_every} with patience {patience} on {world_size} devices (DDP): the ranks "
+                         "could disagree on a skipped validation and hang; set train.val_every: 1 or train.patience: 0")
+
+
+class _StepClock:
+    """Callbacks that time each training batch (seconds into ``trainer._step_seconds``); they read the clock only."""
+
+    @staticmethod
+    def start(trainer: Any) -> None:
+        trainer._step_t0 = time.perf_counter()
+
+    @staticmethod
+    def stop(trainer: Any) -> None:
+        t0 = getattr(trainer, "_step_t0", None)
+        if t0 is not None and hasattr(trainer, "_step_seconds"):
+            trainer._step_seconds.append(time.perf_counter() - t0)
+
+
 class _VariantModelMixin:
     """Shared by the YOLO and RT-DETR trainers: the model comes from ``pipeline.yolo.model.build_model(variant)``."""
 
@@ -232,6 +257,10 @@ class _VariantModelMixin:
         self.val_every = max(int(val_every if val_every is not None else getattr(carried, "val_every", 1)), 1)
         self.prefetch = bool(prefetch if prefetch is not None else getattr(carried, "prefetch", False))
         self._init_variant(variant, mga_hidden)
+        check_ddp_validation(self.world_size, self.val_every, int(self.args.patience or 0))
+        self._step_seconds: list[float] = []
+        self.add_callback("on_train_batch_start", _StepClock.start)
+        self.add_callback("on_train_batch_end", _StepClock.stop)
         if RANK in {-1, 0}:  # ultralytics' args.yaml, with paths relative to the checkout (the same in any clone)
             from ultralytics.utils import YAML
 
@@ -356,10 +385,26 @@ class _VariantModelMixin:
 
         self._record_info(date=datetime.now().astimezone().isoformat(), ultralytics=__version__,
                           git={"root": str(GIT.root), "branch": GIT.branch, "commit": GIT.commit},
-                          train_seconds=round(time.time() - self.train_time_start, 3))
+                          train_seconds=round(time.time() - self.train_time_start, 3), **self._step_floor())
         for f in (self.last, self.best):
             if Path(f).is_file():
                 normalise_checkpoint(f)
+
+    def _step_floor(self) -> dict[str, Any]:
+        """The in-run step floor for info.json: median and count of the timed batches, the optimiser steps, the
+        torch threads and the machine (to scale this run's seconds on another machine)."""
+        import os
+        import platform
+        import statistics
+
+        import torch
+
+        sec = getattr(self, "_step_seconds", [])
+        return {"floor_step_seconds": round(statistics.median(sec), 4) if sec else None, "timed_batches": len(sec),
+                "optimizer_steps": self.optimizer_steps, "batch": int(self.batch_size),
+                "torch_threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
+                "cpu_count": os.cpu_count(),
+                "loadavg_end": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
 
     def get_dataloader(self, dataset_path: str, batch_size: int = 16, rank: int = 0, mode: str = "train"):
         """ultralytics' loader; the train loader prefetches in a thread (``prefetch``) when it has no workers."""
