@@ -112,6 +112,7 @@ train:
   val_every: 5
   prefetch: true
   out_dir: models
+  timing_dir: reports/timing
 ablation:
   variants:
     rgb:
@@ -173,63 +174,83 @@ ablation:
     rgb:
       variant: rgb
       seed: 0
+      mask: dual
     rgb_s1:
       variant: rgb
       seed: 1
+      mask: dual
     rgb_s2:
       variant: rgb
       seed: 2
+      mask: dual
     dual_concat:
       variant: dual_concat
       seed: 0
+      mask: dual
     dual_concat_s1:
       variant: dual_concat
       seed: 1
+      mask: dual
     dual_concat_s2:
       variant: dual_concat
       seed: 2
+      mask: dual
     dual_mga:
       variant: dual_mga
       seed: 0
+      mask: dual
     dual_mga_s1:
       variant: dual_mga
       seed: 1
+      mask: dual
     dual_mga_s2:
       variant: dual_mga
       seed: 2
+      mask: dual
     short_mga:
       variant: short_mga
       seed: 0
+      mask: short
     short_mga_s1:
       variant: short_mga
       seed: 1
+      mask: short
     short_mga_s2:
       variant: short_mga
       seed: 2
+      mask: short
     long_mga:
       variant: long_mga
       seed: 0
+      mask: long
     long_mga_s1:
       variant: long_mga
       seed: 1
+      mask: long
     long_mga_s2:
       variant: long_mga
       seed: 2
+      mask: long
     dual_mga_oracle:
       variant: dual_mga_oracle
       seed: 0
+      mask: oracle
     dual_mga_oracle_s1:
       variant: dual_mga_oracle
       seed: 1
+      mask: oracle
     dual_mga_oracle_s2:
       variant: dual_mga_oracle
       seed: 2
+      mask: oracle
     dual_mga_uniform_pad:
       variant: dual_mga_uniform_pad
       seed: 0
+      mask: dual
     dual_mga_hull:
       variant: dual_mga_hull
       seed: 0
+      mask: dual_hull
 evaluate:
   weights: last
   conf: 0.001
