@@ -48,19 +48,6 @@ def _centre(b: contracts.TrackBox) -> np.ndarray:
     return np.array([b.left + b.width / 2.0, b.top + b.height / 2.0])
 
 
-def _long_h(stats: dict[str, Any], frame: int) -> np.ndarray | None:
-    """H(frame, frame - long) at frame resolution from a masks stats entry (None when that pair failed)."""
-    e = stats.get(str(frame))
-    if not e or e["long"].get("failed") or not e["long"].get("H"):
-        return None
-    H = np.asarray(e["long"]["H"], np.float64)
-    (w, h), (pw, ph) = e["size"], e["proc_size"]
-    if (w, h) != (pw, ph):  # estimated at the processing resolution: conjugate by the scale
-        S = np.diag([pw / w, ph / h, 1.0])
-        H = np.linalg.inv(S) @ H @ S
-    return H / H[2, 2]
-
-
 def _apply(H: np.ndarray, p: np.ndarray) -> np.ndarray:
     q = H @ np.array([p[0], p[1], 1.0])
     return q[:2] / q[2]
@@ -87,11 +74,11 @@ def estimate_speeds(tracks: dict[tuple[str, int], list[contracts.TrackBox]], sta
         for b in boxes:
             speed = None
             before, after = where.get((seq, t - k, b.target_id)), where.get((seq, t + k, b.target_id))
-            H = _long_h(st, t)
+            H = contracts.stats_homography(st.get(str(t)), "long")
             if before is not None and H is not None:
                 speed = float(np.linalg.norm(_centre(b) - _apply(H, _centre(before)))) / k
             else:
-                H2 = _long_h(st, t + k)
+                H2 = contracts.stats_homography(st.get(str(t + k)), "long")
                 if after is not None and H2 is not None:
                     speed = float(np.linalg.norm(_centre(after) - _apply(H2, _centre(b)))) / k
             states.append(speed)
