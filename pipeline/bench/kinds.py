@@ -32,12 +32,13 @@ import dataclasses
 import logging
 import time
 from contextlib import contextmanager
-from typing import Any, Iterator, Mapping, Optional
+from typing import Any, Iterator, Mapping, Optional, Sequence
 
 import cv2
 import numpy as np
 
 from pipeline.motion import kinds as K
+from pipeline.scoring import box_coverage
 
 log = logging.getLogger(__name__)
 
@@ -67,8 +68,9 @@ def _components_with_seeds(extent: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     return np.where(keep[labels], 255, 0).astype(np.uint8)
 
 
-def _close(m: np.ndarray, x: K.KindInputs, k: int) -> np.ndarray:
-    return cv2.morphologyEx(m, cv2.MORPH_CLOSE, x.params.kernel(int(k)))
+def _close(m: np.ndarray, params: Any, k: int) -> np.ndarray:
+    """Morphological closing of ``m`` with the kinds' ``k`` px kernel (``params.kernel``)."""
+    return cv2.morphologyEx(m, cv2.MORPH_CLOSE, params.kernel(int(k)))
 
 
 def _recon(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -76,7 +78,7 @@ def _recon(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     _, d_l, seeds = _seeds(x, bool(c["warm"]))
     if seeds is None:
         return x.zeros()
-    return _close(_components_with_seeds(cv2.bitwise_or(x.d_s, d_l), seeds), x, x.params.close_ksize)
+    return _close(_components_with_seeds(cv2.bitwise_or(x.d_s, d_l), seeds), x.params, x.params.close_ksize)
 
 
 def _recon_long(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -84,7 +86,7 @@ def _recon_long(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     _, d_l, seeds = _seeds(x, bool(c["warm"]))
     if seeds is None:
         return x.zeros()
-    return _close(_components_with_seeds(d_l, seeds), x, x.params.close_ksize)
+    return _close(_components_with_seeds(d_l, seeds), x.params, x.params.close_ksize)
 
 
 def _geodesic(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -97,13 +99,13 @@ def _geodesic(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     m = seeds
     for _ in range(int(c["radius"])):
         m = cv2.bitwise_and(cv2.dilate(m, k3), allowed)
-    return _close(m, x, x.params.close_ksize)
+    return _close(m, x.params, x.params.close_ksize)
 
 
 def _closing(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     """Close(D_s AND D_l) with a larger kernel."""
     _, _, seeds = _seeds(x, bool(c["warm"]))
-    return x.zeros() if seeds is None else _close(seeds, x, int(c["close_ksize"]))
+    return x.zeros() if seeds is None else _close(seeds, x.params, int(c["close_ksize"]))
 
 
 def hysteresis_fuse(ds_img: np.ndarray, dl_img: np.ndarray, params: Any, low: float, close_ksize: int,
@@ -112,11 +114,7 @@ def hysteresis_fuse(ds_img: np.ndarray, dl_img: np.ndarray, params: Any, low: fl
     pixel, OR the seeds, then closed with ``close_ksize``."""
     k = int(params.blur_ksize)
     weak = (cv2.GaussianBlur(ds_img, (k, k), 0) > low * float(params.tau_s)) & (dl_img > low * float(params.tau_l))
-    return _close_k(_components_with_seeds(weak.astype(np.uint8), seeds), params, close_ksize)
-
-
-def _close_k(m: np.ndarray, params: Any, k: int) -> np.ndarray:
-    return cv2.morphologyEx(m, cv2.MORPH_CLOSE, params.kernel(int(k)))
+    return _close(_components_with_seeds(weak.astype(np.uint8), seeds), params, close_ksize)
 
 
 def _hyst(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -133,7 +131,7 @@ def _long_near_short(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     if seeds is None:
         return x.zeros()
     near = cv2.dilate(x.d_s, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(c["radius"]) + 1,) * 2))
-    return _close(cv2.bitwise_and(d_l, near), x, x.params.close_ksize)
+    return _close(cv2.bitwise_and(d_l, near), x.params, x.params.close_ksize)
 
 
 def fill_holes(m: np.ndarray) -> np.ndarray:
@@ -151,7 +149,7 @@ def _close_fill(x: K.KindInputs, c: Mapping[str, Any]) -> np.ndarray:
     _, _, seeds = _seeds(x, bool(c["warm"]))
     if seeds is None:
         return x.zeros()
-    m = _close(seeds, x, int(c["close_ksize"]))
+    m = _close(seeds, x.params, int(c["close_ksize"]))
     return K.convex_parts(m) if c["shape"] == "hull" else fill_holes(m)
 
 
@@ -206,12 +204,16 @@ class Score:
     static_px: int = 0
     ms: list = dataclasses.field(default_factory=list)
 
-    def add(self, mask: np.ndarray, boxes: list[tuple[int, int, int, int]], static: np.ndarray) -> None:
+    def add(self, mask: np.ndarray, boxes: Sequence[tuple[float, float, float, float]], static: np.ndarray) -> None:
+        """One frame: ``mask`` (set where > 0), the moving ``xyxy`` boxes in its pixels, the static pixels (bool).
+
+        The cover is :func:`pipeline.scoring.box_coverage`, the mask-quality stage's measure; a box without pixels in
+        the frame is not counted, as there."""
         m = mask > 0
-        for x0, y0, x1, y1 in boxes:
-            area = max(1, (x1 - x0) * (y1 - y0))
-            self.boxes += 1
-            self.covered += int(np.count_nonzero(m[y0:y1, x0:x1]) >= COVER * area)
+        cov = box_coverage(m, np.asarray(boxes, np.float64).reshape(-1, 4))
+        cov = cov[~np.isnan(cov)]
+        self.boxes += int(cov.size)
+        self.covered += int(np.count_nonzero(cov >= COVER))
         self.static_set += int(np.count_nonzero(m & static))
         self.static_px += int(np.count_nonzero(static))
 
@@ -295,7 +297,7 @@ def run_synthetic(cfg: Any, names: tuple[str, ...], max_sequences: Optional[int]
             for t, frame in enumerate(seq.frames, start=1):
                 res = fe.push(frame, t)
                 shape = frame.shape[:2]
-                targets = [_ibox(o.box[0], o.box[1], o.box[0] + o.box[2], o.box[1] + o.box[3], shape)
+                targets = [(o.box[0], o.box[1], o.box[0] + o.box[2], o.box[1] + o.box[3])
                            for o in seq.moving.get(t, []) if o.box is not None and o.kind == "target"
                            and o.visible >= 0.5]
                 near = [(o.box[0], o.box[1], o.box[0] + o.box[2], o.box[1] + o.box[3]) for k in range(long + 1)
@@ -352,8 +354,7 @@ def run_real_texture(cfg: Any, names: tuple[str, ...], sequences: int, frames: i
                 wk = K.warm_interval(lambda k, t=t: t - k >= 1, p.short, p.long)
                 true = K.kinds_from_pairs(small[t - 1], pair(p.short), pair(p.long), p.mask, kp,
                                           pair(wk) if wk else None, wk or 0).map(lambda m: upscale_mask(m, (h, w)))
-                targets = [_ibox(*tr.box, (h, w)) for tr in seq.truth[t] if tr.visible
-                           and rt.speed_bin(tr.speed) is not None]
+                targets = [tr.box for tr in seq.truth[t] if tr.visible and rt.speed_bin(tr.speed) is not None]
                 static = _static((h, w), [tr.box for k in range(p.long + 1) for tr in seq.truth.get(t - k, [])])
                 part = "steady" if t > p.long else "warmup"
                 for n in names:
