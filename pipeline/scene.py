@@ -854,7 +854,6 @@ def synthesize_sequence(
     ``progress(1)`` is called after each frame.
     """
     p = SynthParams.from_mapping(params)
-    W, H, T = p.width, p.height, p.frames
     # independent streams: changing e.g. the noise level must not move the scene
     ss_cam, ss_scene, ss_obj, ss_photo = np.random.SeedSequence(int(seq_seed)).spawn(4)
     rng_scene, rng_obj, rng_photo = (np.random.default_rng(s) for s in (ss_scene, ss_obj, ss_photo))
@@ -864,11 +863,47 @@ def synthesize_sequence(
     sb.layout_roads()
     lot = sb.layout_lot()
 
-    # moving objects first, so clutter can be kept off their paths (no car drives through a parked one)
+    # the order of the steps below is the order of the draws from rng_obj and rng_scene: keep it, or every
+    # committed synthetic frame changes
     sb.rng = rng_obj
+    cast = _cast(sb, rng_obj, lot)
+    canopies = _canopies(sb, [o for o in cast.movers if o.kind == "target"], rng_obj, rng_scene)
+    if p.low_contrast > 0:  # faded objects: the same share among movers, static targets and look-alikes
+        for obj in cast.movers + cast.statics + cast.clutter:
+            if obj.kind != "other" and rng_obj.random() < p.low_contrast:
+                obj.alpha = float(rng_obj.uniform(0.35, 0.6))
+
+    sb.rng = rng_scene
+    ground = sb.paint_ground()
+    for obj in cast.statics + cast.clutter:
+        _draw_object(ground, obj, 0)
+    canopy = sb.paint_canopies(ground, canopies)
+
+    frames, jpegs = _render(p, Habs, ground, canopy, cast.movers, rng_photo, encode_jpeg, progress)
+    rows, moving, statics, clutter, ignored = _annotate(cast, Habs, canopy, sb.lot, p.width, p.height)
+    return SyntheticSequence(name, int(seq_seed), p.width, p.height, frames, jpegs, rows, _pair_homographies(Habs),
+                             Habs, moving, clutter, ignored, statics)
+
+
+@dataclass
+class _Cast:
+    """Every object of one sequence: movers (targets and category 11), labelled static targets, unlabelled clutter
+    (look-alikes and the lot's parked cars), and the object id of the lot's ignored region."""
+
+    movers: list[_Obj]
+    statics: list[_Obj]
+    clutter: list[_Obj]
+    lot_id: int
+
+
+def _cast(sb: _SceneBuilder, rng: np.random.Generator, lot: tuple[np.ndarray, list[tuple[np.ndarray, float]]] | None
+          ) -> _Cast:
+    """Sample and place every object (``sb.rng`` is ``rng``); ids ascend in this order."""
+    p, T = sb.p, sb.T
+    # moving objects first, so clutter can be kept off their paths (no car drives through a parked one)
     movers: list[_Obj] = []
     oid = 1
-    for _ in range(int(rng_obj.integers(p.targets[0], p.targets[1] + 1))):
+    for _ in range(int(rng.integers(p.targets[0], p.targets[1] + 1))):
         cat, L, vf, where = sb.sample_class()
         for _try in range(30):
             obj = sb.make_obj(oid, "target", cat, L, vf, where)
@@ -876,7 +911,7 @@ def synthesize_sequence(
                 break
         movers.append(obj)
         oid += 1
-    n_other = int(rng_obj.integers(1, 3)) if p.targets[1] > 0 else 0
+    n_other = int(rng.integers(1, 3)) if p.targets[1] > 0 else 0
     for _ in range(n_other):
         cat, L, vf, where = sb.sample_class(other=True)
         movers.append(sb.make_obj(oid, "other", cat, L, vf, where))
@@ -887,7 +922,7 @@ def synthesize_sequence(
     # the movers' paths; drawn only when configured, so that other scenarios keep their random streams
     statics: list[_Obj] = []
     if p.static_targets[1] > 0:
-        for _ in range(int(rng_obj.integers(p.static_targets[0], p.static_targets[1] + 1))):
+        for _ in range(int(rng.integers(p.static_targets[0], p.static_targets[1] + 1))):
             cat, L, vf, where = sb.sample_class()
             for _try in range(40):
                 obj = sb.make_obj(oid, "static", cat, L, vf, where)
@@ -896,7 +931,7 @@ def synthesize_sequence(
                     break
             oid += 1
     clutter: list[_Obj] = []
-    for _ in range(int(rng_obj.integers(p.clutter[0], p.clutter[1] + 1))):
+    for _ in range(int(rng.integers(p.clutter[0], p.clutter[1] + 1))):
         cat, L, vf, where = sb.sample_class()  # the targets' own distribution: appearance is no cue
         for _try in range(40):
             obj = sb.make_obj(oid, "clutter", cat, L, vf, where)
@@ -907,18 +942,23 @@ def synthesize_sequence(
     if lot is not None:  # parked cars and vans: clutter under an ignored region, as in real annotations
         _poly, slots = lot
         for sc, heading in slots:
-            if rng_obj.random() < 0.35:
+            if rng.random() < 0.35:
                 continue
-            cat = 4 if rng_obj.random() < 0.7 else 5
-            L = min(_log_frac(sb.smin, sb.smax, rng_obj.uniform(*_CLASSES[cat][1])), 0.95 * sb.lot_dirs[3])
-            sp = _sprite(rng_obj, cat, L)
+            cat = 4 if rng.random() < 0.7 else 5
+            L = min(_log_frac(sb.smin, sb.smax, rng.uniform(*_CLASSES[cat][1])), 0.95 * sb.lot_dirs[3])
+            sp = _sprite(rng, cat, L)
             clutter.append(_Obj(oid, cat, "clutter", L, sp, heading, np.repeat(sc[None], T, 0), np.zeros(T),
                                 sb.sun * (0.12 * L + 1.0)))
             oid += 1
+    return _Cast(movers, statics, clutter, lot_id)
 
-    # canopies: some right over a target's path (occluded for a few frames), others scattered along roads/fields
+
+def _canopies(sb: _SceneBuilder, targets: list[_Obj], rng_obj: np.random.Generator, rng_scene: np.random.Generator
+              ) -> list[tuple[np.ndarray, float]]:
+    """Tree canopies (ground centre, radius): some right over a target's path (occluded for a few frames), the
+    others scattered along roads and fields."""
+    T = sb.T
     canopies: list[tuple[np.ndarray, float]] = []
-    targets = [o for o in movers if o.kind == "target"]
     for o in rng_obj.permutation(len(targets)) if targets else []:
         obj = targets[int(o)]
         v = float(obj.speed.mean())
@@ -927,25 +967,21 @@ def synthesize_sequence(
             continue  # a slow target would stay hidden for most of the sequence
         t_occ = int(rng_obj.integers(T // 4, max(T // 4 + 1, 3 * T // 4)))
         canopies.append((obj.pos[t_occ] + rng_obj.normal(0, 0.1 * obj.length, 2), R))
-    for _ in range(int(gw * gh / (6 * sb.smax) ** 2 * 0.3)):
-        canopies.append((rng_scene.uniform([0, 0], [gw, gh]), rng_scene.uniform(0.3, 0.8) * sb.smax))
+    for _ in range(int(sb.gw * sb.gh / (6 * sb.smax) ** 2 * 0.3)):
+        canopies.append((rng_scene.uniform([0, 0], [sb.gw, sb.gh]), rng_scene.uniform(0.3, 0.8) * sb.smax))
+    return canopies
 
-    if p.low_contrast > 0:  # faded objects: the same share among movers, static targets and look-alikes
-        for obj in movers + statics + clutter:
-            if obj.kind != "other" and rng_obj.random() < p.low_contrast:
-                obj.alpha = float(rng_obj.uniform(0.35, 0.6))
 
-    sb.rng = rng_scene
-    ground = sb.paint_ground()
-    for obj in statics + clutter:
-        _draw_object(ground, obj, 0)
-    canopy = sb.paint_canopies(ground, canopies)
-
+def _render(p: SynthParams, Habs: list[np.ndarray], ground: np.ndarray, canopy: np.ndarray, movers: list[_Obj],
+            rng: np.random.Generator, encode_jpeg: bool, progress: Callable[[int], Any] | None
+            ) -> tuple[list[np.ndarray], list[bytes] | None]:
+    """Every frame: the movers drawn on the painted ground under the canopies, warped into the view, with flicker,
+    sensor noise (from ``rng``) and, with ``encode_jpeg``, the JPEG round trip; returns (frames, JPEG bytes or None)."""
     frames: list[np.ndarray] = []
     jpegs: list[bytes] | None = [] if encode_jpeg else None
     work = ground.copy()
     canopy_any = canopy > 0
-    for t in range(T):
+    for t in range(p.frames):
         touched = []
         for obj in movers:
             roi = _draw_object(work, obj, t, p.motion_blur)
@@ -955,13 +991,14 @@ def synthesize_sequence(
             cm = canopy_any[y0:y1, x0:x1]
             work[y0:y1, x0:x1][cm] = ground[y0:y1, x0:x1][cm]  # the canopy stays on top of the target
             touched.append(roi)
-        img = cv2.warpPerspective(work, Habs[t], (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-        for y0, y1, x0, x1 in touched:
+        img = cv2.warpPerspective(work, Habs[t], (p.width, p.height), flags=cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_REFLECT)
+        for y0, y1, x0, x1 in touched:  # undo only what was drawn: cheaper than copying the ground each frame
             work[y0:y1, x0:x1] = ground[y0:y1, x0:x1]
-        gain = 1.0 + 0.5 * p.flicker * rng_photo.uniform(-1, 1)  # frame-to-frame change at most `flicker`
+        gain = 1.0 + 0.5 * p.flicker * rng.uniform(-1, 1)  # frame-to-frame change at most `flicker`
         f = img.astype(np.float32) * np.float32(gain)
         if p.noise_sigma > 0:
-            f += rng_photo.standard_normal(f.shape, dtype=np.float32) * np.float32(p.noise_sigma)
+            f += rng.standard_normal(f.shape, dtype=np.float32) * np.float32(p.noise_sigma)
         img = np.clip(f + 0.5, 0, 255).astype(np.uint8)
         if jpegs is not None:
             ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, p.jpeg_quality])
@@ -972,15 +1009,24 @@ def synthesize_sequence(
         frames.append(img)
         if progress is not None:
             progress(1)
+    return frames, jpegs
 
+
+_Boxes = dict[int, list[ObjectBox]]
+
+
+def _annotate(cast: _Cast, Habs: list[np.ndarray], canopy: np.ndarray, lot: np.ndarray | None, W: int, H: int
+              ) -> tuple[list[tuple[int, ...]], _Boxes, _Boxes, _Boxes, dict[int, list[tuple[int, int, int, int]]]]:
+    """(annotation rows sorted by frame and id, moving, static and clutter boxes by frame, ignored-region boxes by
+    frame) of every frame of the view ``Habs``."""
     rows: list[tuple[int, ...]] = []
-    moving_boxes: dict[int, list[ObjectBox]] = {}
-    clutter_boxes: dict[int, list[ObjectBox]] = {}
-    static_boxes: dict[int, list[ObjectBox]] = {}
+    moving_boxes: _Boxes = {}
+    clutter_boxes: _Boxes = {}
+    static_boxes: _Boxes = {}
     ignored: dict[int, list[tuple[int, int, int, int]]] = {}
-    for t in range(T):
+    for t in range(len(Habs)):
         fn = t + 1
-        for group, out in ((movers, moving_boxes), (statics, static_boxes), (clutter, clutter_boxes)):
+        for group, out in ((cast.movers, moving_boxes), (cast.statics, static_boxes), (cast.clutter, clutter_boxes)):
             lst = out.setdefault(fn, [])
             for obj in group:
                 ob, row = _object_box(obj, t, Habs[t], canopy, W, H)
@@ -988,18 +1034,22 @@ def synthesize_sequence(
                 if row is not None:
                     rows.append(row)
         ign = ignored.setdefault(fn, [])
-        if sb.lot is not None:
-            b = _int_box(_project(Habs[t], sb.lot), W, H)
+        if lot is not None:
+            b = _int_box(_project(Habs[t], lot), W, H)
             if b is not None:
                 ign.append(b)
-                rows.append((fn, lot_id, *b, 0, 0, 0, 0))
+                rows.append((fn, cast.lot_id, *b, 0, 0, 0, 0))
     rows.sort(key=lambda r: (r[0], r[1]))
+    return rows, moving_boxes, static_boxes, clutter_boxes, ignored
+
+
+def _pair_homographies(Habs: list[np.ndarray]) -> dict[int, np.ndarray]:
+    """``{t: H(t, t-1)}`` for t >= 2 (VisDrone numbering), normalised to H[2, 2] = 1, from the absolute views."""
     pairs = {}
-    for t in range(1, T):
+    for t in range(1, len(Habs)):
         Hp = Habs[t] @ np.linalg.inv(Habs[t - 1])
         pairs[t + 1] = Hp / Hp[2, 2]
-    return SyntheticSequence(name, int(seq_seed), W, H, frames, jpegs, rows, pairs, Habs, moving_boxes,
-                             clutter_boxes, ignored, static_boxes)
+    return pairs
 
 
 def _in_poly(pt: np.ndarray, poly: np.ndarray | None) -> bool:
