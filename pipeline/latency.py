@@ -154,7 +154,6 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     set_torch_threads(n_threads)
     cv2.setNumThreads(n_threads)
     dets = load_detectors(cfg, names)
-    keys = list(dets)
     mask_kind = {n: str(run_spec(cfg, n).variant.mask) for n in names}
     for n in names:
         if int(run_spec(cfg, n).variant.channels) == 4:
@@ -162,30 +161,53 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
     frames = contracts.read_manifest(cfg.data.interim_dir, "val")
     if not frames:
         raise DataError(f"{contracts.manifest_path(cfg.data.interim_dir, 'val')}: no frames")
-    long = int(cfg.masks.intervals.long)
+    plan = list(schedule(frames, int(cfg.masks.intervals.long), int(e.latency_warmup), int(e.latency_frames)))
+    images = _decode(plan)
+    kinds = sorted({mask_kind[n] for (n, _), det in dets.items() if det.channels == 4})
+    rec, masks, orb_ms = _time_frontends(cfg, plan, images, kinds)
+    per = _time_detectors(plan, images, dets, masks, orb_ms, mask_kind,
+                          (float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det)))
+    first = images[plan[0][0].image]
+    context = {"profile": str(cfg.get("profile", "")), "warmup": int(e.latency_warmup),
+               "frame_size": [first.shape[1], first.shape[0]],
+               "sequences": sorted({f.sequence for f, _, t in plan if t})}
+    hw, ver = hardware(), versions()
+    records = [_record(name, backend, det, per[(name, backend)], rec, context, hw, ver)
+               for (name, backend), det in dets.items()]
+    _add_overhead(records, float(e.mga_overhead_goal))
+    return records
+
+
+def _decode(plan: Sequence[tuple[FrameRow, bool, bool]]) -> dict[Path, np.ndarray]:
+    """Every frame of ``plan``, decoded once before timing (decoding is not part of what is timed)."""
+    import cv2
+
+    images: dict[Path, np.ndarray] = {}
+    for f, _, _ in plan:
+        if f.image not in images:
+            img = cv2.imread(str(contracts.resolve(f.image)), cv2.IMREAD_COLOR)
+            if img is None:
+                raise DataError(f"{f.image}: unreadable frame (listed in the val manifest)")
+            images[f.image] = img
+    return images
+
+
+def _time_frontends(cfg: DictConfig, plan: Sequence[tuple[FrameRow, bool, bool]], images: dict[Path, np.ndarray],
+                    kinds: Sequence[str]) -> tuple[dict[str, list[float]], list[dict[str, np.ndarray]], list[float]]:
+    """Pass 1, frame by frame: the serving ORB front end, the SIFT one and ORB with every other long mode.
+
+    Returns the timed ms per record key, the serving front end's ``kinds`` masks of every frame (the detectors'
+    inputs) and its ms of every frame (timed or not: the detectors' end to end adds them)."""
+    from tqdm import tqdm
+
     from pipeline.motion.frontend import LONG_MODES
 
     serving = str(cfg.masks.online.long_mode)
     orb, sift = make_frontend(cfg, "online", features="orb"), make_frontend(cfg, "offline")
     # The other long-interval modes, timed on the same frames (their masks are not fed to the detectors).
     others = {m: make_frontend(cfg, "online", features="orb", long_mode=m) for m in LONG_MODES if m != serving}
-    images: dict[Path, np.ndarray] = {}
-    plan = list(schedule(frames, long, int(e.latency_warmup), int(e.latency_frames)))
-    for f, _, _ in plan:  # decode once, before timing
-        if f.image not in images:
-            img = cv2.imread(str(contracts.resolve(f.image)), cv2.IMREAD_COLOR)
-            if img is None:
-                raise DataError(f"{f.image}: unreadable frame (listed in the val manifest)")
-            images[f.image] = img
     rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": [],
                                    **{f"frontend_orb_{m}_ms": [] for m in LONG_MODES}}
-    per: dict[tuple[str, str], dict[str, list[float]]] = {
-        k: {"preprocess_ms": [], "detector_ms": [], "postprocess_ms": [], "end_to_end_ms": []} for k in keys}
-    conf, iou, max_det = float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det)
-    from tqdm import tqdm
-
-    # Pass 1: the front ends, frame by frame (the ORB masks are kept: they are the detectors' inputs).
-    kinds = sorted({mask_kind[n] for n, b in keys if dets[(n, b)].channels == 4})
     masks: list[dict[str, np.ndarray]] = []
     orb_ms: list[float] = []
     for f, new, timed in tqdm(plan, desc="latency: front ends", unit="frame", disable=None):
@@ -211,8 +233,24 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
             rec[f"frontend_orb_{serving}_ms"].append(1e3 * (t1 - t0))
             for m, ms in other_ms.items():
                 rec[f"frontend_orb_{m}_ms"].append(ms)
-    # Pass 2, one per backend (so one runtime's idle threads never compete with another's): every variant on the
-    # same frame, in an order that alternates every frame.
+    return rec, masks, orb_ms
+
+
+_STAGES = ("preprocess_ms", "detector_ms", "postprocess_ms")
+
+
+def _time_detectors(plan: Sequence[tuple[FrameRow, bool, bool]], images: dict[Path, np.ndarray],
+                    dets: dict[tuple[str, str], Any], masks: Sequence[dict[str, np.ndarray]], orb_ms: Sequence[float],
+                    mask_kind: dict[str, str], nms: tuple[float, float, int]
+                    ) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """Pass 2, one per backend (so one runtime's idle threads never compete with another's): every variant on the
+    same frame, in an order that alternates every frame. ``masks[i][kind]`` is frame i's mask of that kind; ``nms``
+    is (conf, iou, max_det). Returns the timed ms of each stage and end to end per (variant, backend)."""
+    from tqdm import tqdm
+
+    keys = list(dets)
+    per: dict[tuple[str, str], dict[str, list[float]]] = {k: {s: [] for s in (*_STAGES, "end_to_end_ms")}
+                                                          for k in keys}
     for backend in dict.fromkeys(b for _, b in keys):
         group = [k for k in keys if k[1] == backend]
         i_timed = 0
@@ -222,39 +260,41 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
             for k in group[shift:] + group[:shift]:
                 det = dets[k]
                 mask = masks[i][mask_kind[k[0]]] if det.channels == 4 else None
-                det.detect(img, mask, conf, iou, max_det)  # untimed frames warm the runtime up
+                det.detect(img, mask, *nms)  # untimed frames warm the runtime up
                 if not timed:
                     continue
                 t = det.last_timings
-                for s in ("preprocess_ms", "detector_ms", "postprocess_ms"):
+                for s in _STAGES:
                     per[k][s].append(t[s])
                 per[k]["end_to_end_ms"].append((orb_ms[i] if det.channels == 4 else 0.0) + sum(t.values()))
             i_timed += timed
+    return per
 
-    hw, ver = hardware(), versions()
-    first = images[plan[0][0].image]
-    seqs = sorted({f.sequence for f, _, t in plan if t})
-    records = []
-    for k in keys:
-        name, backend = k
-        det = dets[k]
-        p = per[k]
-        e2e, dms = np.asarray(p["end_to_end_ms"]), np.asarray(p["detector_ms"])
-        r: dict[str, Any] = {
-            "schema": SCHEMA, "variant": name, "backend": backend, "device": det.device, "channels": det.channels,
-            "imgsz": list(det.imgsz), "weights": str(det.weights), "profile": str(cfg.get("profile", "")),
-            "frames": int(e2e.size), "warmup": int(e.latency_warmup), "frame_size": [first.shape[1], first.shape[0]],
-            "sequences": seqs,
-            "frontend_orb_ms": stats(rec["frontend_orb_ms"]), "frontend_sift_ms": stats(rec["frontend_sift_ms"]),
-            **{f"frontend_orb_{m}_ms": stats(rec[f"frontend_orb_{m}_ms"]) for m in LONG_MODES},
-            **{s: stats(p[s]) for s in ("preprocess_ms", "detector_ms", "postprocess_ms", "end_to_end_ms")},
-            "fps": {"median": round(1e3 / float(np.median(e2e)), 2),
-                    "p95": round(1e3 / float(np.percentile(e2e, 95)), 2),
-                    "mean": round(1e3 / float(e2e.mean()), 2)},
-            "detector_fps": {"median": round(1e3 / float(np.median(dms)), 2), "mean": round(1e3 / float(dms.mean()), 2)},
-            "mga_overhead": None, "hardware": hw, "hardware_label": hardware_label(hw), "versions": ver,
-        }
-        records.append(r)
+
+def _record(name: str, backend: str, det: Any, p: dict[str, list[float]], rec: dict[str, list[float]],
+            context: dict[str, Any], hw: dict[str, Any], ver: dict[str, Any]) -> dict[str, Any]:
+    """The record of one (variant, backend) (the module docstring's), ``mga_overhead`` not yet filled."""
+    from pipeline.motion.frontend import LONG_MODES
+
+    e2e, dms = np.asarray(p["end_to_end_ms"]), np.asarray(p["detector_ms"])
+    return {
+        "schema": SCHEMA, "variant": name, "backend": backend, "device": det.device, "channels": det.channels,
+        "imgsz": list(det.imgsz), "weights": str(det.weights), "profile": context["profile"],
+        "frames": int(e2e.size), "warmup": context["warmup"], "frame_size": context["frame_size"],
+        "sequences": context["sequences"],
+        "frontend_orb_ms": stats(rec["frontend_orb_ms"]), "frontend_sift_ms": stats(rec["frontend_sift_ms"]),
+        **{f"frontend_orb_{m}_ms": stats(rec[f"frontend_orb_{m}_ms"]) for m in LONG_MODES},
+        **{s: stats(p[s]) for s in (*_STAGES, "end_to_end_ms")},
+        "fps": {"median": round(1e3 / float(np.median(e2e)), 2),
+                "p95": round(1e3 / float(np.percentile(e2e, 95)), 2),
+                "mean": round(1e3 / float(e2e.mean()), 2)},
+        "detector_fps": {"median": round(1e3 / float(np.median(dms)), 2), "mean": round(1e3 / float(dms.mean()), 2)},
+        "mga_overhead": None, "hardware": hw, "hardware_label": hardware_label(hw), "versions": ver,
+    }
+
+
+def _add_overhead(records: list[dict[str, Any]], goal: float) -> None:
+    """Fill ``mga_overhead`` of every 4-channel record whose backend also timed the baseline (in place)."""
     by_key = {(r["variant"], r["backend"]): r for r in records}
     for r in records:
         base = by_key.get((BASELINE, r["backend"]))
@@ -265,9 +305,8 @@ def measure(cfg: DictConfig) -> list[dict[str, Any]]:
                 "detector_ratio": round(ratio, 4),
                 "end_to_end_ratio": round(r["end_to_end_ms"]["median"] / base["end_to_end_ms"]["median"], 4),
                 "fps_baseline": base["fps"]["median"], "detector_fps_baseline": base["detector_fps"]["median"],
-                "goal": float(cfg.export.mga_overhead_goal), "meets_goal": bool(ratio <= float(cfg.export.mga_overhead_goal)),
+                "goal": goal, "meets_goal": bool(ratio <= goal),
             }
-    return records
 
 
 def run(cfg: DictConfig) -> list[dict[str, Any]]:
