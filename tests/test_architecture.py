@@ -306,6 +306,53 @@ def test_no_stage_module_imports_another():
     assert not bad, bad
 
 
+def import_cycles() -> list[set[str]]:
+    """The project modules that import each other in a circle (lazy imports included), one set per circle
+    (Tarjan's strongly connected components of more than one module)."""
+    files = sorted(PKG.rglob("*.py"))
+    name = {f: f.relative_to(REPO).with_suffix("").as_posix() for f in files}
+    edges = {f: {g for n in imports_of(f) if (g := module_file(n)) is not None and g != f and g != PKG / "__init__.py"}
+             for f in files}
+    index_of: dict[Path, int] = {}
+    low: dict[Path, int] = {}
+    stack: list[Path] = []
+    out: list[set[str]] = []
+
+    def visit(v: Path) -> None:
+        index_of[v] = low[v] = len(index_of)
+        stack.append(v)
+        for w in edges[v]:
+            if w not in index_of:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index_of[w])
+        if low[v] == index_of[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                comp.add(name[w])
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(comp)
+
+    for f in files:
+        if f not in index_of:
+            visit(f)
+    return out
+
+
+# the one circle left, in the motion core (the front end builds the cascade and offline front ends, which import
+# its shared types): a known one, so that any new circle fails here
+KNOWN_CYCLES = [{"pipeline/motion/frontend", "pipeline/motion/cascade", "pipeline/motion/offline"}]
+
+
+def test_no_new_import_circles():
+    new = [sorted(c) for c in import_cycles() if not any(c <= k for k in KNOWN_CYCLES)]
+    assert not new, new
+
+
 def test_motion_core_is_pure():
     for f in sorted((PKG / "motion").glob("*.py")):
         for name in imports_of(f):

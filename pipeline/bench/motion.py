@@ -49,6 +49,8 @@ from omegaconf import OmegaConf
 
 from pipeline import contracts
 from pipeline.bench.record import machine, report_lines, write_record
+# SYNTH_DEFAULTS is re-exported: pipeline.bench.gpu still imports it from here
+from pipeline.bench.synthetic import SYNTH_DEFAULTS, bench_sequence  # noqa: F401
 from pipeline.frontend_config import frontend_params, make_frontend
 from pipeline.io import atomic_write_text
 from pipeline.motion.frontend import LONG_MODES
@@ -58,17 +60,12 @@ log = logging.getLogger(__name__)
 REAL_DIR = Path("..") / "shared" / "data" / "ard100-phantom05" / "sequences" / "phantom05_0600"
 GOALS = {"offline_ratio": ("<=", 1.6), "parallel_speedup_2_jobs": (">=", 1.7), "peak_rss_mb_per_worker": ("<=", 1500.0),
          "online_direct_vs_cascade": ("<=", 1.5), "online_refine_vs_cascade": ("<=", 1.5)}
-SYNTH_DEFAULTS = {"targets": [8, 12], "clutter": [8, 12], "target_size": [8, 40], "speed": [0.3, 8.0],
-                  "jpeg_quality": 90, "noise_sigma": 2.0, "flicker": 0.04, "jitter_px": 2.0}
 
 
 # ------------------------------------------------------------------------------------------------ frames
 def synthetic_frames(width: int, height: int, n: int, seed: int = 0) -> tuple[list[np.ndarray], str, Any]:
     """(BGR frames, generator name, the sequence object) of :func:`pipeline.scene.synthesize_sequence`."""
-    from pipeline.scene import sequence_seed, synthesize_sequence
-
-    params = {**SYNTH_DEFAULTS, "width": width, "height": height, "frames": n}
-    seq = synthesize_sequence(params, sequence_seed(seed, "bench", 0))
+    seq = bench_sequence(width, height, n, seed, "bench", 0)
     return list(seq.frames), "pipeline.scene", seq
 
 

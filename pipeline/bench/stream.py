@@ -40,11 +40,9 @@ VARIANT = {"arch": "yolov8n", "mask": "dual", "channels": 4, "fusion": "mga", "p
 
 def write_frames(folder: Path, n: int, width: int = 640, height: int = 360, seed: int = 0) -> Path:
     """``n`` synthetic frames as PNG (lossless: reading costs what a decoder costs, not JPEG artefacts)."""
-    from pipeline.bench.motion import SYNTH_DEFAULTS
-    from pipeline.scene import sequence_seed, synthesize_sequence
+    from pipeline.bench.synthetic import bench_sequence
 
-    seq = synthesize_sequence({**SYNTH_DEFAULTS, "width": width, "height": height, "frames": n},
-                              sequence_seed(seed, "bench", 1))
+    seq = bench_sequence(width, height, n, seed, "bench", 1)
     folder.mkdir(parents=True, exist_ok=True)
     for t in seq.frame_numbers:
         cv2.imwrite(str(folder / f"{t:07d}.png"), seq.image(t))
