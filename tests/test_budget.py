@@ -1,4 +1,4 @@
-"""The budget profile (issue 18 item 5): the demo's data and recipe, 3x the optimiser steps, its own folders."""
+"""The budget profile: the demo's data and recipe, 3x the optimiser steps, its own folders."""
 from __future__ import annotations
 
 from conftest import composed

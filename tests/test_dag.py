@@ -106,7 +106,7 @@ def test_smoke_dag_end_to_end(tmp_path):
                   and not any(k == s or k.startswith(s + ".") or s.startswith(k + ".") for s in static)]
         assert not missed, (t["argv"], missed)
     # The one DVC metric (map50.json: each variant's mean mAP50) is what `dvc metrics show` and `dvc exp show`
-    # list; every other number is a plain JSON output (issue 21: 843 metric columns were unreadable).
+    # list; every other number is a plain JSON output (as DVC metrics, their 843 columns were unreadable).
     shown = json.loads(subprocess.run(["dvc", "metrics", "show", "--json"], cwd=repo, capture_output=True,
                                       text=True, timeout=120, check=True).stdout)
     files = next(iter(shown.values()))["data"]

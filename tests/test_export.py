@@ -27,10 +27,10 @@ def test_onnx_parity(cfg, name: str, channels: int) -> None:
     assert p["passed"] and p["detections_match"] and p["frames"] == cfg.export.parity_frames
     assert p["max_abs_diff"] <= cfg.export.parity_atol
     assert {r["conf"] for r in p["nms"]} == {cfg.evaluate.conf, 0.25}
-    # every detection has its partner, but those within the raw score difference of a cut (issue 21.5)
+    # every detection has its partner, but those within the raw score difference of a cut (either side is right)
     assert all(r["match"] and r["torch"] + r["onnxruntime"] == 2 * r["matched"] + r["borderline"] for r in p["nms"])
     assert rec["tensorrt"].startswith("skipped: ") or isinstance(rec["tensorrt"], dict)
-    from pipeline.yolo.infer import load_detector  # the weights' input record, in the ONNX file too (issue 21.6)
+    from pipeline.yolo.infer import load_detector  # the weights' input record, in the ONNX file too
 
     fill = [114, 114, 114, 0][:channels]
     for f in ("model.pt", "model.onnx"):

@@ -19,4 +19,4 @@ variants:             # (dict[str, variant]) name -> variant
   dual_mga_uniform_pad: {arch: yolov8n, mask: dual,  channels: 4, fusion: mga,    pad: uniform}        # (variant) Table III
   dual_mga_identity_init: {arch: yolov8n, mask: dual, channels: 4, fusion: mga,   pad: channel_aware, init: identity}  # (variant) ours, A = 0.02 at the start (the paper's "A ~ 0 in static regions")
   dual_mga_oracle:      {arch: yolov8n, mask: oracle, channels: 4, fusion: mga,   pad: channel_aware}  # (variant) control, NOT deployable: MGA fed the true moving boxes (train and val), the ceiling of a motion cue at this budget
-  dual_mga_hull:        {arch: yolov8n, mask: dual_hull, channels: 4, fusion: mga,  pad: channel_aware}  # (variant) beyond the paper: ours on the fused kind dual_hull (issue 19)
+  dual_mga_hull:        {arch: yolov8n, mask: dual_hull, channels: 4, fusion: mga,  pad: channel_aware}  # (variant) beyond the paper: ours on the fused kind dual_hull

@@ -1,4 +1,4 @@
-# The budget runs (issue 18 item 5): the key rows of the demo at about 3x its optimiser steps, one seed each. Does a
+# The budget runs: the key rows of the demo at about 3x its optimiser steps, one seed each. Does a
 # motion cue (Algorithm 1's, or the true moving boxes of the oracle control) help once the detector is trained
 # longer? Composed by the `budget` profile (conf/experiment/budget.yaml); run by hand, never by the default repro.
 defaults:

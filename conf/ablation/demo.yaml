@@ -29,6 +29,6 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_oracle_s1:     {variant: dual_mga_oracle, seed: 1}         # (run) seed 1
   dual_mga_oracle_s2:     {variant: dual_mga_oracle, seed: 2}         # (run) seed 2
   dual_mga_uniform_pad:   {variant: dual_mga_uniform_pad, seed: 0}    # (run) Table III
-  # one seed (issue 19 item 4: 3 seeds only if the oracle row shows a better cue helps at this budget; in the 2026-12-18
-  # demo run its mAP50 difference to rgb, +2.8 [-5.7, +11.4], is not shown)
+  # one seed (3 seeds only if the oracle row shows a better cue helps at this budget; in the 2026-12-18 demo run
+  # its mAP50 difference to rgb is not shown: reports/tables.md)
   dual_mga_hull:          {variant: dual_mga_hull, seed: 0}           # (run) ours on the fused kind dual_hull

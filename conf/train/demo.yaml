@@ -3,4 +3,4 @@ defaults:
   - base
   - _self_
 
-val_every: 5                   # (int) validate after every 5th epoch and the last: the demo reports last.pt (issue 18), val is for the curves only (time split: reports/bench/train.md)
+val_every: 5                   # (int) validate after every 5th epoch and the last: the demo reports last.pt (no checkpoint chosen on the images it is scored on), val is for the curves only (time split: reports/bench/train.md)

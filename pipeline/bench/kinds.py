@@ -23,7 +23,7 @@ by :data:`BOX_MARGIN` px (where a mask may legitimately light up: the mover now 
 Algorithm 1's long interval included); ``ms`` = the kind's own median compute per frame (the mask function alone,
 on the front end's differences). Ratios are against ``dual`` (the paper's AND) of the same source.
 
-Goal (issue 19): a kind with false background <= 2x the AND's that covers >= 1.5x the AND's share of moving boxes on
+Goal of a fused kind to replace the AND: a kind with false background <= 2x the AND's that covers >= 1.5x the AND's share of moving boxes on
 real texture and >= 2x on the synthetic truth.
 """
 from __future__ import annotations
@@ -424,7 +424,7 @@ def _f(v: Any, spec: str) -> str:
 
 def markdown(doc: dict[str, Any]) -> list[str]:
     """The mask-kinds section of motion.md: one row per kind, the goal marked met / not met."""
-    L = ["## Mask kinds (issue 19)", ""]
+    L = ["## Mask kinds", ""]
     if "verdict" not in doc:
         return L + [f"Skipped: {doc.get('skipped', 'not run')}"]
     syn, real, true = doc.get("synthetic", {}), doc.get("real_texture", {}), doc.get("real_texture_true_h", {})

@@ -23,7 +23,7 @@ both references (t > long):
   synthetic video, and the dual-mask fraction on the real 1080p frames;
 - ``real_texture``: :mod:`pipeline.bench.real_texture`, real stills as world planes with known homographies and
   real vehicles driven across: per mask source (offline SIFT; online ORB and SIFT in each long mode) ``recall`` (and
-  by speed), ``false_background`` and ``ms_per_frame``, and the goal of issue 10 (an online mode with false
+  by speed), ``false_background`` and ``ms_per_frame``, and the online long modes' goal (an online mode with false
   background <= 2x offline SIFT's, recall within 0.02 of it, cost <= 1.5x the cascade) marked met or not met.
   The ratio of the online front end to a bare ORB detection is no longer a goal: the fixed costs (warps, blur,
   morphology) dominate it and it says nothing a user can act on.

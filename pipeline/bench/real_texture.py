@@ -35,7 +35,7 @@ Sources: ``offline_sift`` (the masks stage's front end, independent matching per
 long mode; SIFT online uses the offline keypoint cap), and ``reference_true_h`` (Algorithm 1 on the true
 homographies: the floor that resampling, noise and JPEG leave; no front end, no timing).
 
-Goal (issue 10): an online mode with false background <= 2x offline_sift's, recall >= offline_sift's - 0.02, and
+Goal of the online long modes: an online mode with false background <= 2x offline_sift's, recall >= offline_sift's - 0.02, and
 per-frame cost <= 1.5x the cascade's with the same detector (``GOAL_*``).
 """
 from __future__ import annotations
@@ -454,7 +454,7 @@ def _fmt(v: Any, spec: str) -> str:
 
 def markdown(sources_doc: dict[str, dict], goal: dict[str, Any]) -> list[str]:
     """The real-texture section of motion.md: one row per mask source, the goal marked met / not met."""
-    L = ["## Real texture (issue 10)", ""]
+    L = ["## Real texture", ""]
     if "skipped" in goal:
         return L + [f"Skipped: {goal['skipped']}"]
     st = goal.get("setup", {})

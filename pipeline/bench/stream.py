@@ -16,7 +16,7 @@ one least disturbed).
   ``detector_ms``: median of the consumer's work (preprocess + network + postprocess); ``network_ms`` the network
   alone;
 - ``sequential_fps`` / ``pipelined_fps``: frames / wall time of the whole run (what a user sees);
-- goal (issue 10): ``pipelined_fps >= 0.85 * 1000 / max(frontend_ms, detector_ms)``;
+- goal (the loop overlaps the front end and the detector): ``pipelined_fps >= 0.85 * 1000 / max(frontend_ms, detector_ms)``;
 - ``standin``: the same two runs with a stand-in detector that sleeps for the measured ``detector_ms`` (the GIL and
   the CPUs are free while it waits), i.e. the overlap the loop achieves when the detector does not compete with the
   front end for the CPUs, as on a GPU or an accelerator (the paper's Jetson). On a shared 2-CPU machine the real

@@ -1,5 +1,5 @@
 """``python -m pipeline.bench gpu --dry-run``: the GPU check runs end to end on the CPU, so it is ready when a GPU
-machine is lent (issue 20); the wheel set is pinned; a failed or late section does not cost the others."""
+machine is lent; the wheel set is pinned; a failed or late section does not cost the others."""
 from __future__ import annotations
 
 import json

@@ -1,5 +1,5 @@
 """pipeline.yolo.record: one input record (channels, mask kind, pad fill, size) in the weights and every export,
-read by every loader (issue 21.6)."""
+read by every loader."""
 from __future__ import annotations
 
 import numpy as np
