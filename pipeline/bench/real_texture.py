@@ -402,9 +402,9 @@ def run_real_texture(cfg: Any, planes: Sequence[tuple[str, np.ndarray]], vehicle
 
 
 def judge(sources_doc: dict[str, dict]) -> dict[str, Any]:
-    """The issue's goal per online source: false background <= 2x offline_sift's, recall >= offline_sift's - 0.02,
-    ms per frame <= 1.5x the cascade with the same detector. Adds ``goals`` to each online source and returns
-    ``{"met_by": [...], "bounds": {...}}``."""
+    """The online long modes' goal per online source: false background <= 2x offline_sift's, recall >=
+    offline_sift's - 0.02, ms per frame <= 1.5x the cascade with the same detector. Adds ``goals`` to each online
+    source and returns ``{"met_by": [...], "bounds": {...}}``."""
     off = sources_doc.get("offline_sift", {})
     if "recall" not in off:
         return {"met_by": [], "bounds": None}

@@ -35,7 +35,7 @@ def test_homography_matches_ground_truth(seq, kind):
         assert res.ok, res.reason
         assert res.inliers >= 15 and res.matches >= res.inliers
         errs.append(np.median(corner_error(res.H, seq.pair_H[t], SHAPE)))
-    # the bound is for SIFT; ORB is checked at a looser bound (it is the online detector)
+    # the 1 px bound is for SIFT; ORB is checked at a looser bound (it is the online detector)
     assert np.median(errs) < (1.0 if kind == "sift" else 2.0), errs
 
 
