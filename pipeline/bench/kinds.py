@@ -17,7 +17,8 @@ in one pass, with the configured ``masks.warmup``. Three sources:
   benchmark) and separately on the warm-up frames 2..long;
 - ``real_texture_true_h``: the same with the true homographies instead of the front end's (the fusion alone).
 
-Measures per kind: ``cover30`` = share of moving boxes with at least :data:`COVER` (30 %) of their pixels set;
+Measures per kind: ``cover30`` = share of moving boxes with at least :data:`COVER` (30 %) of their pixels set
+(:func:`pipeline.scoring.box_coverage`, the mask_quality stage's measure);
 ``false_background`` = set pixels / static pixels, static = outside every mover's box at t-k for k = 0..long grown
 by :data:`BOX_MARGIN` px (where a mask may legitimately light up: the mover now and where it was, the ghost of
 Algorithm 1's long interval included); ``ms`` = the kind's own median compute per frame (the mask function alone,
