@@ -16,7 +16,7 @@ one least disturbed).
   ``detector_ms``: median of the consumer's work (preprocess + network + postprocess); ``network_ms`` the network
   alone;
 - ``sequential_fps`` / ``pipelined_fps``: frames / wall time of the whole run (what a user sees);
-- goal (issue 10): ``pipelined_fps >= 0.85 * 1000 / max(frontend_ms, detector_ms)``;
+- goal (the loop overlaps the front end and the detector): ``pipelined_fps >= 0.85 * 1000 / max(frontend_ms, detector_ms)``;
 - ``standin``: the same two runs with a stand-in detector that sleeps for the measured ``detector_ms`` (the GIL and
   the CPUs are free while it waits), i.e. the overlap the loop achieves when the detector does not compete with the
   front end for the CPUs, as on a GPU or an accelerator (the paper's Jetson). On a shared 2-CPU machine the real
@@ -40,11 +40,9 @@ VARIANT = {"arch": "yolov8n", "mask": "dual", "channels": 4, "fusion": "mga", "p
 
 def write_frames(folder: Path, n: int, width: int = 640, height: int = 360, seed: int = 0) -> Path:
     """``n`` synthetic frames as PNG (lossless: reading costs what a decoder costs, not JPEG artefacts)."""
-    from pipeline.bench.motion import SYNTH_DEFAULTS
-    from pipeline.scene import sequence_seed, synthesize_sequence
+    from pipeline.bench.synthetic import bench_sequence
 
-    seq = synthesize_sequence({**SYNTH_DEFAULTS, "width": width, "height": height, "frames": n},
-                              sequence_seed(seed, "bench", 1))
+    seq = bench_sequence(width, height, n, seed, "bench", 1)
     folder.mkdir(parents=True, exist_ok=True)
     for t in seq.frame_numbers:
         cv2.imwrite(str(folder / f"{t:07d}.png"), seq.image(t))
