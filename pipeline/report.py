@@ -189,6 +189,31 @@ def _rows_vs_rgb(entries: Mapping[str, Entry], names: Sequence[str], width: int,
     return rows
 
 
+POWER_KEYS = (("map50", "class-aware mAP50"), ("map50_agnostic_moving", "class-agnostic AP50, moving boxes"))
+
+
+def table_power(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """What the seeds at hand can show: per comparison with rgb and endpoint, the paired SD, the 95 % half-width
+    (the smallest mean difference these seeds can show) and the seeds a half-width of 2 and of 4 points would need
+    at that SD (summarize's power numbers)."""
+    header = ["variant", "endpoint", "paired seeds", "Δ vs rgb [95 % CI]", "paired SD", "half-width (can show)",
+              "seeds for ±2", "seeds for ±4"]
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if name == "rgb" or e is None or not e.ok:
+            continue
+        for key, label in POWER_KEYS:
+            d = (e.summary or {}).get(f"delta_{key}_vs_rgb") or {}
+            need = d.get("seeds_for_half_width") or {}
+            cap = lambda n: "" if n is None else (f"> {n - 1}" if n >= 1000 else str(n))  # noqa: E731
+            rows.append([_name(name, e), label, str(d.get("n", "")), _delta(e, key, entries.get("rgb")),
+                         _fmt(None if d.get("sd") is None else 100 * d["sd"]),
+                         _fmt(None if d.get("half_width") is None else 100 * d["half_width"]),
+                         cap(need.get("0.02")), cap(need.get("0.04"))])
+    return _table(header, rows)
+
+
 def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
     """Found apart from classified: class-agnostic AP50 (every class merged into one) of all, moving and static
     boxes, with the paired difference to rgb, and the class-agnostic recall at the operating point."""
@@ -469,6 +494,12 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "",
         "## Training schedule of this run",
         "", table_schedule(cfg, entries, configured), "",
+        "## What these seeds can show (power)",
+        "", header_line(ctx), "",
+        "Per comparison with rgb: the SD of the differences paired by seed, the 95 % half-width at the seeds at hand "
+        "(a mean difference smaller than this cannot be shown), and the seeds that a half-width of 2 and of 4 points "
+        "would need if the SD stayed the same (t interval). The paper claims +4.1 mAP50 for its full model.",
+        "", table_power(entries, configured), "",
         "## Table I: comparison with representative detectors",
         "", header_line(ctx), "",
         "GFLOPs are counted at 640 x 640 with the real input channels and the MGA path "

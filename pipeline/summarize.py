@@ -8,7 +8,8 @@ Reads the metrics file of every configured run (``ablation.runs``; never a glob)
     {"<variant>": {"seeds": [0, 1, 2],
                    "map50": {"mean", "std", "values"}, "map50_95": {...}, "map50_moving": {...}, "map50_static": {...},
                    "map50_agnostic": {...}, "map50_agnostic_moving": {...}, ..., "recall_agnostic_static": {...},
-                   "delta_map50_vs_rgb": {"mean", "ci95": [lo, hi], "values", "n", "shown"},   # not for rgb
+                   "delta_map50_vs_rgb": {"mean", "ci95": [lo, hi], "values", "n", "shown",   # not for rgb
+                                          "sd", "half_width", "seeds_for_half_width": {"0.02": n, "0.04": n}},
                    "delta_map50_95_vs_rgb": {...}, "delta_<every key above>_vs_rgb": {...}}}
 
 The differences are paired by seed (the run of the variant and the baseline's run with the same training seed see
@@ -16,6 +17,11 @@ the same data and the same seeded augmentations); ``ci95`` is Student's t interv
 (n - 1 degrees of freedom; with 3 seeds t = 4.30, so an interval is wide unless the seeds agree). ``shown`` is 1 when
 the interval excludes 0 and 0 otherwise (also 0 with a single seed: no interval). ``std`` is the sample standard
 deviation over seeds (null with one seed).
+
+Power, with each difference: ``sd`` is the sample SD of the paired differences, ``half_width`` the 95 % half-width
+at the seeds at hand (the smallest mean difference these seeds can show), and ``seeds_for_half_width`` the seeds a
+half-width of 2 and of 4 points (0.02, 0.04) would need if the SD stayed what it is (the least n with
+t(n - 1) * sd / sqrt(n) <= h; null with one seed, capped at :data:`MAX_SEEDS`: "more than that").
 
 It also writes ``<evaluate.metrics_dir>/map50.json``, ``{"<variant>": mean mAP50}``: the project's one DVC
 metric, one column per variant, so that ``dvc exp show`` and ``dvc metrics show`` stay readable in a terminal (every
@@ -50,6 +56,22 @@ def spread(values: Sequence[float]) -> dict[str, Any]:
             "values": [round(float(v), 6) for v in a]}
 
 
+MAX_SEEDS = 1000  # seeds_for_half_width stops counting here
+HALF_WIDTHS = (0.02, 0.04)  # the half-widths of the power numbers: 2 and 4 mAP points
+
+
+def seeds_needed(sd: float, half_width: float, level: float = 0.95) -> int:
+    """The least n >= 2 with t(n - 1) * sd / sqrt(n) <= ``half_width`` (:data:`MAX_SEEDS` when none up to it)."""
+    from scipy import stats
+
+    if sd <= 0:
+        return 2
+    for n in range(2, MAX_SEEDS):
+        if float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n) <= half_width:
+            return n
+    return MAX_SEEDS
+
+
 def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str, Any]:
     """Mean of paired differences with Student's t interval; ``shown`` = the interval excludes 0."""
     from scipy import stats
@@ -62,6 +84,11 @@ def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str,
         lo, hi = float(d.mean()) - half, float(d.mean()) + half
         out["ci95"] = [round(lo, 6), round(hi, 6)]
         out["shown"] = int(lo > 0 or hi < 0)
+        sd = float(d.std(ddof=1))
+        out.update(sd=round(sd, 6), half_width=round(half, 6),
+                   seeds_for_half_width={f"{h:g}": seeds_needed(sd, h, level) for h in HALF_WIDTHS})
+    else:
+        out.update(sd=None, half_width=None, seeds_for_half_width=None)
     return out
 
 
