@@ -20,7 +20,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     m.add_argument("--real-frames", type=int, default=None, help="frames per real-texture sequence")
     m.add_argument("--only", choices=["kinds"], default=None,
                    help="rerun one section into the existing motion.json (kinds: every mask kind vs ground truth)")
-    st = sub.add_parser("stream", help="the pipelined stream against the sequential one (issue 10)")
+    st = sub.add_parser("stream", help="the pipelined stream against the sequential one")
     st.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     st.add_argument("--frames", type=int, default=48, help="synthetic frames per run (default: %(default)s)")
     lo = sub.add_parser("loader", help="training dataloader: 4-channel packed PNGs vs the stock 3-channel JPEG path")
@@ -35,7 +35,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     th.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     th.add_argument("--run", default="rgb", help="run of ablation.runs to train (default: %(default)s)")
     th.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
-    gp = sub.add_parser("gpu", help="the GPU check for a short GPU loan: training, latency, export, stream (issue 20)")
+    gp = sub.add_parser("gpu", help="the GPU check for a short GPU loan: training, latency, export, stream; exit 1 when a section fails")
     gp.add_argument("--out", default="reports/bench", help="output folder for gpu.json and gpu.md (default: %(default)s)")
     gp.add_argument("--dry-run", action="store_true", help="the same code on the CPU at tiny sizes (the test's run)")
     gp.add_argument("--device", default=None, help="torch device (default: cuda:0; cpu with --dry-run)")
@@ -87,7 +87,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     elif args.what == "gpu":
         from pipeline.bench.gpu import bench_gpu
 
-        bench_gpu(cfg, Path(args.out), args.dry_run, args.device, args.budget_s)
+        doc = bench_gpu(cfg, Path(args.out), args.dry_run, args.device, args.budget_s)
+        return 0 if doc["passed"] else 1
     elif args.what == "wheels":
         from pipeline.bench.wheels import main_wheels
 

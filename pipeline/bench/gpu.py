@@ -6,7 +6,8 @@ machine"): no DVC, no Hydra, no data but what it generates; it calls the stages'
 what it measured). ``--dry-run`` is the same code on the CPU at tiny sizes (the test ``tests/bench/test_gpu.py``).
 
 Sections, in order (each one guarded: an exception is recorded with its text and the next section runs; a section
-that needs a failed one is skipped, and so is every section that would start after the time budget):
+that needs a failed one is skipped and says after which, and so is every section that would start after the time
+budget):
 
 1. ``machine``: GPU, torch / CUDA / cuDNN versions, CPU model and count, the runtimes' versions.
 2. ``data``: one synthetic sequence (:func:`pipeline.scene.synthesize_sequence`, 1344x756, VisDrone-like), its
@@ -20,16 +21,21 @@ that needs a failed one is skipped, and so is every section that would start aft
    the paper profile's recipe (conf/train/paper.yaml: SGD, batch 8, nbs 64 = one optimiser step per 8 batches,
    mosaic, 8 workers), AMP on a GPU, deterministic as pipeline.train sets it; ``warmup_epochs`` 0 and
    ``close_mosaic`` 0 so the few timed batches are steady-state ones. Timed after every batch (GPU sync); the first
-   batches are warm-up (excluded).
+   batches are warm-up (excluded). Each run has its status; the section is ``error`` when one failed and
+   ``incomplete`` when one was skipped by the training budget.
 6. ``export``: the export stage itself (``python -m pipeline.export`` in its own process, as DVC runs it: ONNX
    through ultralytics' exporter, onnxslim, parity against PyTorch with onnxruntime on the CPU, a TensorRT engine
    where TensorRT exists) on the weights the training left (an untrained checkpoint of the same architecture when
-   that run did not happen); then the same parity measure for the model on the check's device against onnxruntime.
+   that run did not happen); then the stage's own parity check (:func:`pipeline.export.compare`, the same bound)
+   for the model on the check's device against onnxruntime. A variant whose export fails, times out or fails
+   either parity fails the section.
 7. ``latency``: the network at batch 1 on a tensor already on the device, FP32 and FP16 (``model.half()``), rgb and
    dual_mga alternating in rounds (same machine state), median and p95, the dual_mga / rgb ratio against the paper's
    x1.104 (79.6 / 72.1 FPS, TensorRT on a Jetson); onnxruntime CPU the same way; and the whole
    :meth:`~pipeline.yolo.infer.Detector.detect` (letterbox, copies, network, NMS) on a frame.
-8. ``tensorrt``: "not available: <reason>" unless ``import tensorrt`` works (then the engine's latency).
+8. ``tensorrt``: "not available: <reason>" unless ``import tensorrt`` works; then the engine's latency and the
+   export stage's verdict on it (:data:`pipeline.export.ENGINE_BOUND`: its measured score and box differences);
+   an engine not built, or one that failed its verdict, fails the section.
 9. ``stream``: the online runtime (:func:`pipeline.runtime.drive`, what ``pipeline.stream`` runs) with the GPU
    dual_mga detector, sequential and pipelined (front end of frame t+1 in a thread while the detector runs frame t),
    the threads split as the stream splits them (:func:`pipeline.runtime.thread_split`).
@@ -38,9 +44,18 @@ Budget: the whole run must fit 7 minutes on one H100 (``--budget-s`` 360 by defa
 training stops at 60 % of it and the latency rounds stop at it; what remains after the budget is one section's
 unbreakable tail). Numbers are from one run on one machine, untrained or briefly trained weights (the architecture's
 cost, not its accuracy).
+
+Precision: "FP32" means FP32. PyTorch lets cuDNN run FP32 convolutions as TF32 on GPUs that have it; the latency,
+detect() and stream sections and the device parity run with TF32 off (:func:`strict_fp32`), training with PyTorch's
+defaults as pipeline.train does (both recorded: ``precision``, ``machine.tf32_defaults``).
+
+Verdict: ``passed`` is true when every section is ``ok`` (``tensorrt`` may be ``not available``); ``summary`` says
+in one line each section's status (the per-run statuses of train and export, and why a section was skipped). It is
+the first line of gpu.md and logged at the end, and the command exits 1 when the check did not pass.
 """
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import importlib.metadata as md
 import logging
@@ -54,7 +69,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import cv2
 import numpy as np
@@ -159,27 +174,22 @@ def third_party_imports() -> dict[str, str]:
     return out
 
 
-def device_parity(dev: Any, ort: Any, files: list[Path], conf: float, iou: float, max_det: int,
-                  match_iou: float) -> dict[str, Any]:
-    """The export stage's parity measure for a second pair of runtimes (the model on the check's device against
-    onnxruntime): the largest |difference| of the raw head outputs on the same pre-processed packed frames, and
-    whether the detections after NMS match one to one (same class, IoU >= ``match_iou``)."""
-    from pipeline.scoring import greedy_match
+@contextlib.contextmanager
+def strict_fp32() -> Iterator[dict[str, bool]]:
+    """FP32 that is FP32: cuDNN convolutions and CUDA matmuls without TF32 inside the block (PyTorch lets cuDNN
+    convolutions run as TF32 by default on GPUs that have it), the previous flags restored after."""
+    import torch
 
-    diff, n_a, n_b, matched = 0.0, 0, 0, 0
-    for f in files:
-        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
-        frame = np.ascontiguousarray(img[:, :, :3])
-        mask = np.ascontiguousarray(img[:, :, 3]) if dev.channels == 4 else None
-        x, _ = dev.preprocess(frame, mask)
-        ya, yb = dev.forward(x), ort.forward(x)
-        diff = max(diff, float(np.abs(ya.astype(np.float64) - yb).max()))
-        da, db = dev.decode(ya, conf, iou, max_det), ort.decode(yb, conf, iou, max_det)
-        n_a, n_b = n_a + len(da), n_b + len(db)
-        if len(da) and len(db):
-            matched += len(greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes))
-    return {"frames": len(files), "max_abs_diff": diff, "detections": [n_a, n_b], "matched": matched,
-            "detections_match": n_a == n_b == matched}
+    old = torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32
+    torch.backends.cudnn.allow_tf32 = torch.backends.cuda.matmul.allow_tf32 = False
+    try:
+        yield {"cudnn_allow_tf32": False, "matmul_allow_tf32": False}
+    finally:
+        torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32 = old
+
+
+PRECISION = ("FP32 figures (latency, detect(), stream, the device parity) run with TF32 off (strict_fp32); training "
+             "runs with PyTorch's defaults (AMP, cuDNN convolutions in TF32 where the GPU has it), as pipeline.train does")
 
 
 class Check:
@@ -195,7 +205,8 @@ class Check:
         self.doc: dict[str, Any] = {"schema": SCHEMA, "dry_run": plan.dry_run, "device": plan.device,
                                     "date": dt.datetime.now().isoformat(timespec="seconds"),
                                     "machine": machine(opencv=cv2.__version__),
-                                    "budget_s": plan.budget_s, "plan": asdict(plan), "paper": PAPER, "sections": {}}
+                                    "budget_s": plan.budget_s, "plan": asdict(plan), "paper": PAPER,
+                                    "precision": PRECISION, "sections": {}}
 
     # -- bookkeeping
     def elapsed(self) -> float:
@@ -206,7 +217,9 @@ class Check:
         secs = self.doc["sections"]
         failed = [n for n in needs if secs.get(n, {}).get("status") != "ok"]
         if failed:
-            secs[name] = {"status": "skipped", "reason": f"needs {failed}, which did not succeed"}
+            why = ", ".join(f"{n} {secs.get(n, {}).get('status', 'not run')}" for n in failed)
+            secs[name] = {"status": "skipped", "reason": f"skipped because an earlier section did not succeed: {why}",
+                          "after_failure": failed}
         elif time.perf_counter() > self.deadline:
             secs[name] = {"status": "skipped", "reason": f"time budget: {self.elapsed():.0f} s of "
                                                           f"{self.plan.budget_s:.0f} s used before it started"}
@@ -230,6 +243,7 @@ class Check:
 
         self.doc["elapsed_s"] = round(self.elapsed(), 1)
         self.doc["within_budget"] = self.elapsed() <= self.plan.budget_s
+        self.doc["passed"], self.doc["summary"] = passed(self.doc), summary_line(self.doc)
         title = "GPU check" + (", dry run on the CPU" if self.plan.dry_run else "")
         write_record(_finite(self.doc), self.out, "gpu", title, markdown_body, note="at the last write")
 
@@ -245,8 +259,15 @@ class Check:
         return c
 
     # -- sections
+    @staticmethod
+    def _fp32(fn: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+        """``fn()`` with FP32 as FP32 (:func:`strict_fp32`); the flags it ran with in its result."""
+        with strict_fp32() as flags:
+            return {**fn(), "tf32": flags}
+
     def machine(self) -> dict[str, Any]:
         import psutil
+        import torch
 
         from pipeline.env import cpu_model, versions
         from pipeline.yolo.bench import cuda_facts
@@ -259,6 +280,8 @@ class Check:
                 "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
                 "memory_gib": round(psutil.virtual_memory().total / 2**30, 1), "platform": platform.platform(),
                 "opencv_threads": cv2.getNumThreads(),
+                "tf32_defaults": {"cudnn_allow_tf32": torch.backends.cudnn.allow_tf32,
+                                  "matmul_allow_tf32": torch.backends.cuda.matmul.allow_tf32},
                 "versions": versions()}
 
     def data(self) -> dict[str, Any]:
@@ -409,8 +432,7 @@ class Check:
                     log.exception("train %s failed", key)
                     runs[key] = {"status": "error", "error": f"{type(exc).__name__}: {exc}"[:2000]}
         flags = reset_inference_flags()
-        ok = [r for r in runs.values() if r["status"] == "ok"]
-        return {"_status": "ok" if ok else "error", "recipe": recipe, "deterministic": True,
+        return {"_status": runs_status(runs), "recipe": recipe, "deterministic": True,
                 "flags_after": flags, "runs": runs}
 
     def export(self) -> dict[str, Any]:
@@ -420,7 +442,6 @@ class Check:
 
         from pipeline import contracts
         from pipeline.yolo.bench import save_untrained
-        from pipeline.yolo.infer import load_detector
 
         out: dict[str, Any] = {}
         errors = 0
@@ -441,33 +462,68 @@ class Check:
             OmegaConf.save(cfg, params)
             t0 = time.perf_counter()
             left = max(60.0, self.deadline - time.perf_counter() + 60.0)
-            proc = subprocess.run([sys.executable, "-m", "pipeline.export", "--params", str(params)],
-                                  capture_output=True, text=True, timeout=min(600.0, left))
+            try:
+                proc = subprocess.run([sys.executable, "-m", "pipeline.export", "--params", str(params)],
+                                      capture_output=True, text=True, timeout=min(600.0, left))
+                code, tail = proc.returncode, proc.stderr.strip()[-1500:]
+            except subprocess.TimeoutExpired as exc:
+                code, tail = None, f"pipeline.export timed out after {exc.timeout:.0f} s"
             took = round(time.perf_counter() - t0, 2)
             for name in VARIANTS:
                 rec = out[f"{name}@{s}"]
                 rec["export_s_all_variants"] = took
-                folder = Path(cfg.export.out_dir) / name
-                path = folder / "export.json"
-                if not path.is_file() or (proc.returncode and not (folder / "model.onnx").is_file()):
-                    rec.update(status="error", error=f"pipeline.export exited {proc.returncode}: "
-                                                     f"{proc.stderr.strip()[-1500:]}")
-                    errors += 1
-                    continue
-                e = contracts.read_json(path, "export record")
-                rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
-                rec["status"] = "ok" if e["parity"]["passed"] else "parity failed"
-                errors += rec["status"] != "ok"
-                try:
-                    files = contracts.run_val_images(cfg.train.out_dir, name)[: int(cfg.export.parity_frames)]
-                    dev = load_detector(folder / "model.pt", device=self.plan.device)
-                    ort = load_detector(folder / "model.onnx", device="cpu")
-                    rec["parity_device_torch_vs_onnxruntime"] = {"device": self.plan.device, **device_parity(
-                        dev, ort, files, float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det),
-                        float(cfg.export.parity_match_iou))}
-                except Exception as exc:  # noqa: BLE001  the record says why; the export itself stands
-                    rec["parity_device_torch_vs_onnxruntime"] = {"error": f"{type(exc).__name__}: {exc}"[:1000]}
+                errors += not self._export_record(rec, cfg, name, code, tail)
         return {"_status": "ok" if not errors else "error", "variants": out}
+
+    def _export_record(self, rec: dict[str, Any], cfg: Any, name: str, code: int | None, tail: str) -> bool:
+        """Fill ``rec`` from the export stage's record of ``name`` (exit ``code``, None: timed out; ``tail``: its
+        stderr's end) and the device parity; whether both passed."""
+        from pipeline import contracts
+
+        folder = Path(cfg.export.out_dir) / name
+        path = folder / "export.json"
+        if code is None or not path.is_file() or (code and not (folder / "model.onnx").is_file()):
+            rec.update(status="error", error=tail if code is None else f"pipeline.export exited {code}: {tail}")
+            return False
+        e = contracts.read_json(path, "export record")
+        rec.update(onnx=e["onnx"], parity=e["parity"], tensorrt=e["tensorrt"])
+        trt = e["tensorrt"]
+        if not e["parity"]["passed"]:
+            rec["status"] = "parity failed"
+        elif isinstance(trt, dict) and not trt.get("passed"):
+            rec["status"] = "tensorrt parity failed"
+        elif code:
+            rec["status"], rec["error"] = "error", f"pipeline.export exited {code}: {tail}"
+        else:
+            rec["status"] = "ok"
+        try:
+            rec["parity_device_torch_vs_onnxruntime"] = self._device_parity(cfg, name, folder)
+        except Exception as exc:  # noqa: BLE001  the record says why
+            rec["parity_device_torch_vs_onnxruntime"] = {"error": f"{type(exc).__name__}: {exc}"[:1000],
+                                                         "passed": False}
+        if rec["status"] == "ok" and not rec["parity_device_torch_vs_onnxruntime"]["passed"]:
+            rec["status"] = "device parity failed"
+        return rec["status"] == "ok"
+
+    def _device_parity(self, cfg: Any, name: str, folder: Path) -> dict[str, Any]:
+        """The export stage's own parity check (:func:`pipeline.export.compare`, same bound) for a second pair of
+        runtimes: the model on the check's device (strict FP32) against onnxruntime on the CPU."""
+        from pipeline import contracts
+        from pipeline.export import Bound, compare, read_packed
+        from pipeline.yolo.infer import load_detector
+
+        e = cfg.export
+        files = contracts.run_val_images(cfg.train.out_dir, name)[: int(e.parity_frames)]
+        dev = load_detector(folder / "model.pt", device=self.plan.device)
+        ort = load_detector(folder / "model.onnx", device="cpu")
+        ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
+               (float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det))]
+        atol = float(e.parity_atol)
+        with strict_fp32():
+            par = compare(dev, ort, [read_packed(f, dev.channels) for f in files], ops,
+                          Bound(atol, atol, float(e.parity_match_iou)))
+        return {"device": self.plan.device, "frames": len(files), **par,
+                "passed": bool(par["max_abs_diff"] <= atol and par["detections_match"])}
 
     def latency(self) -> dict[str, Any]:
         from pipeline.yolo.bench import network_timer
@@ -542,7 +598,7 @@ class Check:
         exp = self.doc["sections"].get("export", {}).get("result", {}).get("variants", {})
         for key, rec in exp.items():
             trt = rec.get("tensorrt")
-            if not isinstance(trt, dict):
+            if not isinstance(trt, dict):  # TensorRT imports here, so an engine that was not built is a failure
                 out[key] = {"status": "not built", "reason": str(trt)}
                 continue
             det = load_detector(trt["path"], device=self.plan.device)
@@ -554,8 +610,14 @@ class Check:
                 t0 = time.perf_counter()
                 det.forward(x)
                 ms.append(1e3 * (time.perf_counter() - t0))
-            out[key] = {"status": "ok", "half": trt.get("half"), "ms_incl_copies": _stats(ms),
-                        "parity_max_abs_diff": trt.get("parity", {}).get("max_abs_diff")}
+            par = trt.get("parity") or {}
+            out[key] = {"status": "ok" if trt.get("passed") else "parity failed", "half": trt.get("half"),
+                        "ms_incl_copies": _stats(ms), "parity_passed": trt.get("passed"),
+                        "parity_max_abs_diff_scores": par.get("max_abs_diff_scores"),
+                        "parity_max_abs_diff_boxes_scored": par.get("max_abs_diff_boxes_scored"),
+                        "parity_bound": par.get("bound")}
+        engines = {k: r for k, r in out.items() if isinstance(r, dict)}
+        out["_status"] = "ok" if engines and all(r["status"] == "ok" for r in engines.values()) else "error"
         return out
 
     def stream(self) -> dict[str, Any]:
@@ -616,23 +678,65 @@ class Check:
         self.section("dataset", self.dataset, needs=("frontend",))
         self.section("train", self.train, needs=("dataset",))
         self.section("export", self.export, needs=("dataset",))
-        self.section("latency", self.latency, needs=("export",))
+        self.section("latency", lambda: self._fp32(self.latency), needs=("export",))
         self.section("tensorrt", self.tensorrt, needs=("machine",))
-        self.section("stream", self.stream, needs=("export",))
+        self.section("stream", lambda: self._fp32(self.stream), needs=("export",))
         self.doc["imports"] = third_party_imports()
         self.write()
         return self.doc
 
 
+SECTIONS = ("machine", "data", "frontend", "dataset", "train", "export", "latency", "tensorrt", "stream")
+PASSING = ("ok", "not available")  # a section in any other state fails the check
+
+
+def runs_status(runs: dict[str, dict[str, Any]]) -> str:
+    """A section's status from its runs': ``error`` when one failed, ``incomplete`` when one was skipped (the
+    training budget) or none ran, else ``ok``."""
+    states = [r["status"] for r in runs.values()]
+    if any(st not in ("ok", "skipped") for st in states):
+        return "error"
+    return "ok" if states and all(st == "ok" for st in states) else "incomplete"
+
+
+def passed(doc: dict[str, Any]) -> bool:
+    """Whether every section ran and succeeded (TensorRT may be not available)."""
+    secs = doc["sections"]
+    return all(secs.get(n, {}).get("status") in PASSING for n in SECTIONS)
+
+
+def summary_line(doc: dict[str, Any]) -> str:
+    """One line: the verdict and each section's status, with the per-run statuses of train and export and why a
+    section was skipped."""
+    parts = []
+    for name in SECTIONS:
+        sec = doc["sections"].get(name)
+        if sec is None:
+            parts.append(f"{name} not run")
+            continue
+        res = sec.get("result") or {}
+        runs = res.get("runs") if name == "train" else res.get("variants") if name == "export" else None
+        detail = ""
+        if isinstance(runs, dict) and runs:
+            detail = " (" + ", ".join(f"{k} {r.get('status')}" for k, r in runs.items()) + ")"
+        elif sec["status"] == "skipped":
+            after = sec.get("after_failure")
+            detail = f" (after {', '.join(after)} did not succeed)" if after else " (time budget)"
+        elif sec["status"] == "error":
+            detail = f" ({str(sec.get('error', '')).splitlines()[0][:120]})" if sec.get("error") else ""
+        parts.append(f"{name} {sec['status']}{detail}")
+    return f"gpu check {'passed' if passed(doc) else 'FAILED'}: " + "; ".join(parts)
+
+
 def bench_gpu(cfg: Any, out: Path, dry_run: bool = False, device: str | None = None,
               budget_s: float | None = None) -> dict[str, Any]:
-    """Run the check (see the module docstring) and write ``out/gpu.json`` and ``out/gpu.md``; returns the record."""
+    """Run the check (see the module docstring) and write ``out/gpu.json`` and ``out/gpu.md``; returns the record,
+    whose ``passed`` says whether every section succeeded and ``summary`` says so in one line (also logged)."""
     plan = plan_for(dry_run, device, budget_s)
     with tempfile.TemporaryDirectory(prefix="bench_gpu_") as td:
         doc = Check(cfg, plan, Path(out), Path(td)).run()
-    bad = {k: v["status"] for k, v in doc["sections"].items() if v["status"] not in ("ok", "not available")}
-    log.info("gpu check: %.0f s; wrote %s and %s%s", doc["elapsed_s"], Path(out) / "gpu.json", Path(out) / "gpu.md",
-             f"; not ok: {bad}" if bad else "")
+    log.info("gpu check: %.0f s; wrote %s and %s", doc["elapsed_s"], Path(out) / "gpu.json", Path(out) / "gpu.md")
+    (log.info if doc["passed"] else log.error)("%s", doc["summary"])
     return doc
 
 
@@ -642,122 +746,166 @@ def _f(x: Any, nd: int = 2) -> str:
 
 
 def markdown_body(doc: dict[str, Any]) -> list[str]:
-    """gpu.md below its title and machine line (every figure in it comes from gpu.json)."""
-    secs = doc["sections"]
-    m = secs.get("machine", {}).get("result", {})
-    lines = ["", f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
-             f"{doc.get('elapsed_s', '?')} s of a {doc['budget_s']:.0f} s budget. One run, one machine; untrained or "
-             "briefly trained weights (the architecture's cost, not its accuracy).", ""]
-    if m:
-        lines += [f"GPU and runtimes: GPU {m.get('gpu') or 'none'}"
-                  + (f" ({m.get('gpu_memory_gib')} GiB, compute {m.get('compute_capability')})" if m.get("gpu") else "")
-                  + f"; torch {m.get('torch')} (CUDA {m.get('cuda_runtime')}, cuDNN {m.get('cudnn')}); CPU "
-                  f"{m.get('cpu')} x{m.get('cpu_count')} (affinity {m.get('cpu_affinity')}), {m.get('memory_gib')} GiB; "
-                  f"ultralytics "
-                  f"{(m.get('versions') or {}).get('ultralytics')}, onnxruntime {(m.get('versions') or {}).get('onnxruntime')}.", ""]
-    lines += ["| section | status | seconds | note |", "|---|---|---|---|"]
-    for name, s in secs.items():
-        note = s.get("reason") or s.get("error") or (s.get("result") or {}).get("reason", "")
-        lines.append(f"| {name} | {s['status']} | {s.get('seconds', '')} | {str(note).splitlines()[0][:200] if note else ''} |")
-    lines.append("")
-
-    tr = secs.get("train", {}).get("result")
-    if tr:
-        lines += ["## Training throughput", "",
-                  f"The project's trainer (MotionTrainer, results.csv read without polars), paper recipe "
-                  f"({tr['recipe'].get('optimizer')}, batch {tr['recipe']['batch']}, nbs {tr['recipe']['nbs']}, "
-                  f"mosaic {tr['recipe'].get('mosaic')}, {tr['recipe']['workers']} workers), deterministic, one short "
-                  "run each; warm-up batches excluded; a batch's time includes waiting for the dataloader.", "",
-                  "| run | AMP | images/s | s/batch (median) | s/optimiser step | accumulate | timed batches | "
-                  "peak GPU GiB | setup s | loss finite |", "|---|---|---|---|---|---|---|---|---|---|"]
-        for key, r in tr["runs"].items():
-            if r["status"] != "ok":
-                lines.append(f"| {key} | {r['status']}: {r.get('reason') or r.get('error', '')} |||||||||")
-                continue
-            lines.append(f"| {key} | {r['amp']} | {_f(r['images_per_s'], 1)} | {_f(r['s_per_batch']['median'], 4)} | "
-                         f"{_f(r['s_per_optimizer_step'], 4)} | {r['accumulate']} | {r['timed_batches']} | "
-                         f"{r['peak_gpu_memory_gib']} | {r['setup_s']} | {r['loss_finite']} |")
-        lines.append("")
-
-    lat = secs.get("latency", {}).get("result")
-    if lat:
-        lines += ["## Detector latency (batch 1)", "",
-                  f"{lat['input']}; rgb and dual_mga alternating in rounds. Paper: dual_mga costs x{lat['paper_ratio']} "
-                  f"in FPS ({PAPER['fps_rgb']} / {PAPER['fps_dual_mga']}, {PAPER['where']}).", "",
-                  "| imgsz | variant | FP32 ms median / p95 | FP16 ms median / p95 | FP16 FPS | onnxruntime CPU ms | "
-                  "detect() ms (letterbox+copies+net+NMS) |", "|---|---|---|---|---|---|---|"]
-        for s, rec in lat.items():
-            if not isinstance(rec, dict) or "ratio_dual_mga_over_rgb" not in rec:
-                continue
-            for n in VARIANTS:
-                r = rec[n]
-                lines.append(f"| {s} | {n} | {_f(r['fp32']['median'], 3)} / {_f(r['fp32']['p95'], 3)} | "
-                             f"{_f(r['fp16']['median'], 3)} / {_f(r['fp16']['p95'], 3)} | {_f(r['fp16']['fps'], 1)} | "
-                             f"{_f(r['onnxruntime_cpu']['median'], 2)} | "
-                             f"{_f(rec['detect_ms'][n]['total_ms']['median'], 2)} |")
-            q = rec["ratio_dual_mga_over_rgb"]
-            lines.append(f"| {s} | **dual_mga / rgb** | x{_f(q['fp32'], 3)} | x{_f(q['fp16'], 3)} | "
-                         f"(paper x{lat['paper_ratio']}) | x{_f(q['onnxruntime_cpu'], 3)} | |")
-        lines.append("")
-
-    ex = secs.get("export", {}).get("result")
-    if ex:
-        lines += ["## ONNX export and parity", "", "`python -m pipeline.export` (the export stage, its own process): "
-                  "onnxruntime CPU against PyTorch CPU on the packed val frames; the model on the check's device "
-                  "against onnxruntime "
-                  "for the record.", "",
-                  "| run | status | weights | export s (both variants) | max abs diff (bound) | detections match | "
-                  f"{doc['device']} torch vs ORT: max abs diff |",
-                  "|---|---|---|---|---|---|---|"]
-        for key, r in ex["variants"].items():
-            par = r.get("parity") or {}
-            g = r.get("parity_device_torch_vs_onnxruntime") or {}
-            lines.append(f"| {key} | {r.get('status')} {r.get('error', '')[:120]} | {r.get('weights', '')} | "
-                         f"{r.get('export_s_all_variants', '')} | {_f(par.get('max_abs_diff', ''), 6)} ({par.get('atol', '')}) | "
-                         f"{par.get('detections_match', '')} | {_f(g.get('max_abs_diff', ''), 6)} |")
-        lines.append("")
-
-    trt = secs.get("tensorrt", {})
-    res = trt.get("result") or {}
-    lines += ["## TensorRT", ""]
-    if res.get("available") is False:
-        lines += [f"TensorRT: not available: {res['reason']}.", ""]
-    elif res:
-        lines += ["| run | status | ms incl. copies (median) |", "|---|---|---|"]
-        for key, r in res.items():
-            if isinstance(r, dict):
-                lines.append(f"| {key} | {r['status']} {r.get('reason', '')} | "
-                             f"{_f((r.get('ms_incl_copies') or {}).get('median', ''), 3)} |")
-        lines.append("")
-    else:
-        lines += [f"TensorRT: {trt.get('status', 'not run')}: {trt.get('reason') or trt.get('error', '')}", ""]
-
-    fe = secs.get("frontend", {}).get("result")
-    if fe:
-        lines += ["## Online front end (CPU)", "",
-                  f"ORB, long mode `{fe['long_mode']}`, {fe['frame_size'][0]}x{fe['frame_size'][1]} frames, steady frames "
-                  f"only (after {fe['steady_after']}); {fe['cpu_count']} CPUs.", "",
-                  "| OpenCV threads | ms/frame median / p95 | frames/s of one stream |", "|---|---|---|"]
-        for label in ("opencv_all_cores", "opencv_1_thread"):
-            r = fe[label]
-            lines.append(f"| {r['threads']} | {_f(r['ms']['median'])} / {_f(r['ms']['p95'])} | "
-                         f"{_f(r['fps_one_core_stream'], 1)} |")
-        lines.append("")
-
-    st = secs.get("stream", {}).get("result")
-    if st:
-        b = st["best_of_rounds"]
-        lines += ["## Stream end to end", "",
-                  f"`pipeline.runtime.drive` over {st['frames']} JPEG frames {st['frame_size'][0]}x{st['frame_size'][1]}, "
-                  f"{st['detector']} at {st['imgsz']} px; best of the rounds {st['fps_rounds']}.", "",
-                  "| run | FPS | front end ms | detector ms (network) |", "|---|---|---|---|"]
-        for k, r in b.items():
-            sm = r["stages_ms_median"]
-            lines.append(f"| {k} | {_f(r['fps'], 1)} | {_f(sm.get('frontend_ms', '-'))} | "
-                         f"{_f(sm.get('detector_ms', '-'))} |")
-        lines += ["", f"Pipelined bound 1000 / max(front {_f(st['front_thread_ms'])} ms, detector "
-                  f"{_f(st['detector_thread_ms'])} ms) = {_f(st['pipelined_bound_fps'], 1)} FPS; the pipelined run "
-                  f"reached {_f(st['pipelined_fraction_of_bound'], 3)} of it.", ""]
-    if doc.get("imports"):
-        lines += ["## Imported distributions", "", ", ".join(f"{k} {v}" for k, v in doc["imports"].items()), ""]
+    """gpu.md below its title and machine line (every figure in it comes from gpu.json): the verdict line and the
+    section table, then one part per section that has results."""
+    lines = _md_header(doc) + _md_sections(doc)
+    for part in (_md_train, _md_latency, _md_export, _md_tensorrt, _md_frontend, _md_stream, _md_imports):
+        lines += part(doc)
     return lines
+
+
+def _result(doc: dict[str, Any], name: str) -> dict[str, Any]:
+    return doc["sections"].get(name, {}).get("result") or {}
+
+
+def _md_header(doc: dict[str, Any]) -> list[str]:
+    """The verdict line, what ran and where, the precision note, the machine and runtimes."""
+    m = _result(doc, "machine")
+    lines = ["", f"**{doc.get('summary', '')}**", "",
+             f"`python -m pipeline.bench gpu{' --dry-run' if doc['dry_run'] else ''}` on device `{doc['device']}`: "
+             f"{doc.get('elapsed_s', '?')} s of a {doc['budget_s']:.0f} s budget. One run, one machine; untrained or "
+             "briefly trained weights (the architecture's cost, not its accuracy). "
+             f"{doc.get('precision', PRECISION)}.", ""]
+    if m:
+        v = m.get("versions") or {}
+        gpu = f"GPU {m.get('gpu') or 'none'}" + (f" ({m.get('gpu_memory_gib')} GiB, compute "
+                                                  f"{m.get('compute_capability')})" if m.get("gpu") else "")
+        lines += [f"GPU and runtimes: {gpu}; torch {m.get('torch')} (CUDA {m.get('cuda_runtime')}, cuDNN "
+                  f"{m.get('cudnn')}); CPU {m.get('cpu')} x{m.get('cpu_count')} (affinity {m.get('cpu_affinity')}), "
+                  f"{m.get('memory_gib')} GiB; ultralytics {v.get('ultralytics')}, onnxruntime "
+                  f"{v.get('onnxruntime')}.", ""]
+    return lines
+
+
+def _md_sections(doc: dict[str, Any]) -> list[str]:
+    """One row per section: status, seconds, the reason or error's first line."""
+    lines = ["| section | status | seconds | note |", "|---|---|---|---|"]
+    for name, s in doc["sections"].items():
+        note = s.get("reason") or s.get("error") or (s.get("result") or {}).get("reason", "")
+        note = str(note).splitlines()[0][:200] if note else ""
+        lines.append(f"| {name} | {s['status']} | {s.get('seconds', '')} | {note} |")
+    return lines + [""]
+
+
+def _md_train(doc: dict[str, Any]) -> list[str]:
+    tr = _result(doc, "train")
+    if not tr:
+        return []
+    rc = tr["recipe"]
+    lines = ["## Training throughput", "",
+             f"The project's trainer (MotionTrainer, results.csv read without polars), paper recipe "
+             f"({rc.get('optimizer')}, batch {rc['batch']}, nbs {rc['nbs']}, mosaic {rc.get('mosaic')}, "
+             f"{rc['workers']} workers), deterministic, one short run each; warm-up batches excluded; a batch's time "
+             "includes waiting for the dataloader.", "",
+             "| run | AMP | images/s | s/batch (median) | s/optimiser step | accumulate | timed batches | "
+             "peak GPU GiB | setup s | loss finite |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, r in tr["runs"].items():
+        if r["status"] != "ok":
+            lines.append(f"| {key} | {r['status']}: {r.get('reason') or r.get('error', '')} |||||||||")
+            continue
+        lines.append(f"| {key} | {r['amp']} | {_f(r['images_per_s'], 1)} | {_f(r['s_per_batch']['median'], 4)} | "
+                     f"{_f(r['s_per_optimizer_step'], 4)} | {r['accumulate']} | {r['timed_batches']} | "
+                     f"{r['peak_gpu_memory_gib']} | {r['setup_s']} | {r['loss_finite']} |")
+    return lines + [""]
+
+
+def _md_latency(doc: dict[str, Any]) -> list[str]:
+    lat = _result(doc, "latency")
+    if not lat:
+        return []
+    lines = ["## Detector latency (batch 1)", "",
+             f"{lat['input']}; rgb and dual_mga alternating in rounds. Paper: dual_mga costs x{lat['paper_ratio']} "
+             f"in FPS ({PAPER['fps_rgb']} / {PAPER['fps_dual_mga']}, {PAPER['where']}).", "",
+             "| imgsz | variant | FP32 ms median / p95 | FP16 ms median / p95 | FP16 FPS | onnxruntime CPU ms | "
+             "detect() ms (letterbox+copies+net+NMS) |", "|---|---|---|---|---|---|---|"]
+    for s, rec in lat.items():
+        if not isinstance(rec, dict) or "ratio_dual_mga_over_rgb" not in rec:
+            continue
+        for n in VARIANTS:
+            r = rec[n]
+            lines.append(f"| {s} | {n} | {_f(r['fp32']['median'], 3)} / {_f(r['fp32']['p95'], 3)} | "
+                         f"{_f(r['fp16']['median'], 3)} / {_f(r['fp16']['p95'], 3)} | {_f(r['fp16']['fps'], 1)} | "
+                         f"{_f(r['onnxruntime_cpu']['median'], 2)} | "
+                         f"{_f(rec['detect_ms'][n]['total_ms']['median'], 2)} |")
+        q = rec["ratio_dual_mga_over_rgb"]
+        lines.append(f"| {s} | **dual_mga / rgb** | x{_f(q['fp32'], 3)} | x{_f(q['fp16'], 3)} | "
+                     f"(paper x{lat['paper_ratio']}) | x{_f(q['onnxruntime_cpu'], 3)} | |")
+    return lines + [""]
+
+
+def _md_export(doc: dict[str, Any]) -> list[str]:
+    ex = _result(doc, "export")
+    if not ex:
+        return []
+    lines = ["## ONNX export and parity", "",
+             "`python -m pipeline.export` (the export stage, its own process): onnxruntime CPU against PyTorch CPU "
+             "on the packed val frames, each through its own pre-processing; the model on the check's device "
+             "against onnxruntime through the same check (`pipeline.export.compare`).", "",
+             "| run | status | weights | export s (both variants) | max abs diff (bound) | detections match | "
+             f"input path | {doc['device']} torch vs ORT: max abs diff, detections match |",
+             "|---|---|---|---|---|---|---|---|"]
+    for key, r in ex["variants"].items():
+        par = r.get("parity") or {}
+        g = r.get("parity_device_torch_vs_onnxruntime") or {}
+        paths = (par.get("input_path") or {}).get("agree", "")
+        lines.append(f"| {key} | {r.get('status')} {r.get('error', '')[:120]} | {r.get('weights', '')} | "
+                     f"{r.get('export_s_all_variants', '')} | {_f(par.get('max_abs_diff', ''), 6)} "
+                     f"({par.get('atol', '')}) | {par.get('detections_match', '')} | "
+                     f"{'agrees' if paths is True else 'DIFFERS' if paths is False else ''} | "
+                     f"{_f(g.get('max_abs_diff', g.get('error', '')), 6)}, {g.get('detections_match', '')} |")
+    return lines + [""]
+
+
+def _md_tensorrt(doc: dict[str, Any]) -> list[str]:
+    trt = doc["sections"].get("tensorrt", {})
+    res = trt.get("result") or {}
+    lines = ["## TensorRT", ""]
+    if res.get("available") is False:
+        return lines + [f"TensorRT: not available: {res['reason']}.", ""]
+    if not res:
+        return lines + [f"TensorRT: {trt.get('status', 'not run')}: {trt.get('reason') or trt.get('error', '')}", ""]
+    lines += ["| run | status | ms incl. copies (median) | parity (engine bound) |", "|---|---|---|---|"]
+    for key, r in res.items():
+        if isinstance(r, dict):
+            verdict = {True: "passed", False: "FAILED"}.get(r.get("parity_passed"), "")
+            lines.append(f"| {key} | {r['status']} {r.get('reason', '')} | "
+                         f"{_f((r.get('ms_incl_copies') or {}).get('median', ''), 3)} | {verdict} |")
+    return lines + [""]
+
+
+def _md_frontend(doc: dict[str, Any]) -> list[str]:
+    fe = _result(doc, "frontend")
+    if not fe:
+        return []
+    lines = ["## Online front end (CPU)", "",
+             f"ORB, long mode `{fe['long_mode']}`, {fe['frame_size'][0]}x{fe['frame_size'][1]} frames, steady frames "
+             f"only (after {fe['steady_after']}); {fe['cpu_count']} CPUs.", "",
+             "| OpenCV threads | ms/frame median / p95 | frames/s of one stream |", "|---|---|---|"]
+    for label in ("opencv_all_cores", "opencv_1_thread"):
+        r = fe[label]
+        lines.append(f"| {r['threads']} | {_f(r['ms']['median'])} / {_f(r['ms']['p95'])} | "
+                     f"{_f(r['fps_one_core_stream'], 1)} |")
+    return lines + [""]
+
+
+def _md_stream(doc: dict[str, Any]) -> list[str]:
+    st = _result(doc, "stream")
+    if not st:
+        return []
+    lines = ["## Stream end to end", "",
+             f"`pipeline.runtime.drive` over {st['frames']} JPEG frames {st['frame_size'][0]}x{st['frame_size'][1]}, "
+             f"{st['detector']} at {st['imgsz']} px; best of the rounds {st['fps_rounds']}.", "",
+             "| run | FPS | front end ms | detector ms (network) |", "|---|---|---|---|"]
+    for k, r in st["best_of_rounds"].items():
+        sm = r["stages_ms_median"]
+        lines.append(f"| {k} | {_f(r['fps'], 1)} | {_f(sm.get('frontend_ms', '-'))} | "
+                     f"{_f(sm.get('detector_ms', '-'))} |")
+    return lines + ["", f"Pipelined bound 1000 / max(front {_f(st['front_thread_ms'])} ms, detector "
+                        f"{_f(st['detector_thread_ms'])} ms) = {_f(st['pipelined_bound_fps'], 1)} FPS; the pipelined "
+                        f"run reached {_f(st['pipelined_fraction_of_bound'], 3)} of it.", ""]
+
+
+def _md_imports(doc: dict[str, Any]) -> list[str]:
+    if not doc.get("imports"):
+        return []
+    return ["## Imported distributions", "", ", ".join(f"{k} {v}" for k, v in doc["imports"].items()), ""]

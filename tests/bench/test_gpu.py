@@ -1,5 +1,6 @@
 """``python -m pipeline.bench gpu --dry-run``: the GPU check runs end to end on the CPU, so it is ready when a GPU
-machine is lent (issue 20); the wheel set is pinned; a failed or late section does not cost the others."""
+machine is lent; the wheel set is pinned; a failed or late section does not cost the others, and fails the check
+(exit 1, one summary line)."""
 from __future__ import annotations
 
 import json
@@ -12,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.bench import wheels
-from pipeline.bench.gpu import VARIANTS, Check, plan_for
+from pipeline.bench.gpu import VARIANTS, Check, plan_for, runs_status, summary_line
 from pipeline.config import load_params
 
 REPO = Path(__file__).resolve().parents[2]
@@ -62,6 +63,12 @@ def test_dry_run_writes_both_files_and_every_section_succeeds(dry_run):
     assert not bad, bad
     m = doc["sections"]["machine"]["result"]
     assert m["cpu_count"] >= 1 and m["torch"] and m["versions"]["ultralytics"]
+    assert doc["passed"] is True and doc["summary"].startswith("gpu check passed: machine ok; data ok;")
+    assert text.splitlines()[4] == f"**{doc['summary']}**"  # the verdict: first line under the title and machine
+    # "FP32" is FP32: the latency and stream sections ran with TF32 off, and the record says so
+    for name in ("latency", "stream"):
+        assert doc["sections"][name]["result"]["tf32"] == {"cudnn_allow_tf32": False, "matmul_allow_tf32": False}
+    assert "TF32" in doc["precision"] and "tf32_defaults" in m
 
 
 def test_dry_run_numbers_are_measured(dry_run):
@@ -78,8 +85,10 @@ def test_dry_run_numbers_are_measured(dry_run):
         e = s["export"]["result"]["variants"][f"{name}@{size}"]
         assert e["status"] == "ok" and e["weights"].startswith("trained") and e["parity"]["passed"]
         assert 0 <= e["parity"]["max_abs_diff"] <= e["parity"]["atol"] and e["onnx"]["bytes"] > 0
-        d = e["parity_device_torch_vs_onnxruntime"]
-        assert d["device"] == "cpu" and 0 <= d["max_abs_diff"] <= e["parity"]["atol"]
+        d = e["parity_device_torch_vs_onnxruntime"]  # the export stage's own check, for a second pair of runtimes
+        assert d["device"] == "cpu" and 0 <= d["max_abs_diff"] <= e["parity"]["atol"] and d["passed"]
+        assert d["detections_match"] and d["bound"]["scores"] == e["parity"]["atol"] and len(d["nms"]) == 2
+        assert e["parity"]["input_path"]["agree"]
         lat = s["latency"]["result"][str(size)][name]
         for prec in ("fp32", "fp16", "onnxruntime_cpu"):
             assert _positive(lat[prec]["median"]) and lat[prec]["p95"] >= lat[prec]["median"]
@@ -124,8 +133,49 @@ def test_a_failed_section_skips_its_dependants_only(tmp_path, monkeypatch):
     assert secs["data"]["status"] == "error" and "RuntimeError: synthetic failure" in secs["data"]["error"]
     for name in ("frontend", "dataset", "train", "export", "latency", "stream"):
         assert secs[name]["status"] == "skipped" and "did not succeed" in secs[name]["reason"], name
+    assert secs["frontend"]["after_failure"] == ["data"] and "data error" in secs["frontend"]["reason"]
     text = (tmp_path / "out" / "gpu.md").read_text()
     assert "| data | error |" in text and "synthetic failure" in text
+    assert doc["passed"] is False
+    assert doc["summary"].startswith("gpu check FAILED: machine ok; data error (RuntimeError: synthetic failure); "
+                                     "frontend skipped (after data did not succeed);")
+
+
+def test_the_command_exits_non_zero_with_the_summary_line_when_a_section_fails(tmp_path, monkeypatch, caplog):
+    """`python -m pipeline.bench gpu --dry-run` with one section forced to fail: exit 1, and the one line."""
+    from pipeline.bench.__main__ import main
+
+    def broken(self):
+        raise RuntimeError("synthetic failure")
+
+    monkeypatch.setattr(Check, "frontend", broken)
+    with caplog.at_level("ERROR", logger="pipeline.bench.gpu"):
+        code = main(["--params", str(REPO / "params.yaml"), "gpu", "--dry-run", "--out", str(tmp_path)])
+    assert code == 1
+    line = [r.getMessage() for r in caplog.records if r.getMessage().startswith("gpu check FAILED")]
+    assert line and "frontend error (RuntimeError: synthetic failure)" in line[0]
+    assert "export skipped (after dataset did not succeed)" in line[0] and "stream skipped" in line[0]
+    doc = json.loads((tmp_path / "gpu.json").read_text())
+    assert doc["summary"] == line[0] and doc["passed"] is False
+
+
+def test_train_and_export_report_each_run_and_any_failure_fails_the_section(tmp_path):
+    """A train section with one failed run is an error (not ok because another run succeeded); a run skipped by
+    the training budget leaves it incomplete; the summary names each run's status. An export that timed out fails
+    its variant with the reason."""
+    assert runs_status({"rgb@320": {"status": "ok"}, "dual_mga@320": {"status": "error"}}) == "error"
+    assert runs_status({"rgb@320": {"status": "ok"}, "rgb@640": {"status": "skipped"}}) == "incomplete"
+    assert runs_status({}) == "incomplete" and runs_status({"rgb@320": {"status": "ok"}}) == "ok"
+    doc = {"sections": {"machine": {"status": "ok"}, "train": {"status": "error", "result": {"runs": {
+        "rgb@320": {"status": "ok"}, "dual_mga@320": {"status": "error", "error": "CUDA out of memory"}}}}}}
+    line = summary_line(doc)
+    assert line.startswith("gpu check FAILED: machine ok; data not run;")
+    assert "train error (rgb@320 ok, dual_mga@320 error)" in line
+    check = Check(_cfg(), plan_for(True), tmp_path / "out", tmp_path / "work")
+    rec: dict = {}
+    c = check.cfg_for(64)
+    assert not check._export_record(rec, c, "rgb", None, "pipeline.export timed out after 60 s")
+    assert rec == {"status": "error", "error": "pipeline.export timed out after 60 s"}
 
 
 def test_no_section_starts_after_the_budget(tmp_path):
