@@ -17,6 +17,11 @@ the same data and the same seeded augmentations); ``ci95`` is Student's t interv
 the interval excludes 0 and 0 otherwise (also 0 with a single seed: no interval). ``std`` is the sample standard
 deviation over seeds (null with one seed).
 
+A metric that evaluate legitimately wrote as null in some run (a split without boxes has no AP: ``map50_static``
+when val holds no static box) is null here, and so is its difference to the baseline wherever either side is null;
+the report then shows no number. A metrics file that lacks a key (written before the key existed) is an error that
+names the run's file and the stage to rerun.
+
 It also writes ``<evaluate.metrics_dir>/map50.json``, ``{"<variant>": mean mAP50}``: the project's one DVC
 metric, one column per variant, so that ``dvc exp show`` and ``dvc metrics show`` stay readable in a terminal (every
 other number is in summary.json, the per-run files and ``reports/tables.md``).
@@ -68,7 +73,7 @@ def paired_difference(deltas: Sequence[float], level: float = 0.95) -> dict[str,
 def headline(summary: dict[str, Any]) -> dict[str, Any]:
     """The DVC metric, ``map50.json``: each variant's mean val mAP50 over its seeds (``summary.json``'s
     ``map50.mean``), keyed by variant alone so that ``dvc metrics show`` stays narrow (the file name says what)."""
-    return {name: doc["map50"]["mean"] for name, doc in summary.items()}
+    return {name: doc["map50"]["mean"] if doc["map50"] else None for name, doc in summary.items()}
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -77,8 +82,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     per: dict[str, dict[int, dict[str, Any]]] = {}
     for name in cfg.ablation.variants:
         for spec in runs_of(cfg, str(name)):
-            m = contracts.read_json(contracts.metrics_path(mdir, spec.name),
-                                    f"run `dvc repro evaluate@{spec.name}`")
+            path = contracts.metrics_path(mdir, spec.name)
+            m = contracts.read_json(path, f"run `dvc repro evaluate@{spec.name}`")
+            missing = [k for k in KEYS if k not in m]
+            if missing:
+                raise DataError(f"{path}: no {', '.join(map(repr, missing))} (evaluated before they existed); rerun "
+                                f"`dvc repro -f evaluate@{spec.name}`")
             per.setdefault(str(name), {})[spec.seed] = m
     summary: dict[str, Any] = {}
     base = per.get(BASELINE, {})
@@ -86,21 +95,22 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         seeds = sorted(by_seed)
         doc: dict[str, Any] = {"seeds": seeds}
         for k in KEYS:
-            vals = [by_seed[s].get(k) for s in seeds]
-            if any(v is None for v in vals):
-                raise DataError(f"{contracts.metrics_path(mdir, name)}: no {k!r} for every seed; rerun evaluate")
-            doc[k] = spread(vals)
+            vals = [by_seed[s][k] for s in seeds]
+            doc[k] = None if any(v is None for v in vals) else spread(vals)
         if name != BASELINE and base:
             common = [s for s in seeds if s in base]
             for k in KEYS:
                 if common:
-                    doc[f"delta_{k}_vs_{BASELINE}"] = paired_difference([by_seed[s][k] - base[s][k] for s in common])
+                    pairs = [(by_seed[s][k], base[s][k]) for s in common]
+                    doc[f"delta_{k}_vs_{BASELINE}"] = None if any(a is None or b is None for a, b in pairs) else \
+                        paired_difference([a - b for a, b in pairs])
         summary[name] = doc
     atomic_write_json(contracts.summary_path(mdir), summary)
     atomic_write_json(contracts.headline_path(mdir), headline(summary))
     for name, doc in summary.items():
         d = doc.get(f"delta_map50_vs_{BASELINE}")
-        log.info("%s (seeds %s): mAP50 %.4f +- %s%s", name, doc["seeds"], doc["map50"]["mean"], doc["map50"]["std"],
+        log.info("%s (seeds %s): mAP50 %s +- %s%s", name, doc["seeds"], (doc["map50"] or {}).get("mean"),
+                 (doc["map50"] or {}).get("std"),
                  f"; vs {BASELINE} {d['mean']:+.4f} CI95 {d['ci95']} ({'shown' if d['shown'] else 'not shown'})"
                  if d else "")
     return summary

@@ -69,3 +69,39 @@ def test_missing_run_is_a_clear_error(smoke_cfg):
 
     with pytest.raises(DataError, match="dvc repro evaluate@"):
         run(smoke_cfg)
+
+
+def test_a_null_metric_is_null_and_a_missing_key_names_the_runs_file(smoke_cfg, tmp_path, caplog):
+    """A split without boxes has no AP: evaluate writes null, and summarize carries it (no "rerun evaluate", no
+    TypeError when the baseline's is null); a key that is absent names the run's own file and exits 2 in one line."""
+    from omegaconf import OmegaConf
+
+    from pipeline.summarize import main
+
+    cfg = smoke_cfg
+    for r in cfg.ablation.runs:
+        _metrics(cfg, r, 0.3)
+
+    def set_null(run: str, key: str) -> None:
+        f = contracts.metrics_path(cfg.evaluate.metrics_dir, run)
+        f.write_text(json.dumps({**json.loads(f.read_text()), key: None}))
+
+    set_null("rgb_s1", "map50_static")  # the baseline's, in one seed
+    set_null("dual_mga", "recall_agnostic_static")  # a variant's
+    s = run(cfg)
+    assert s["rgb"]["map50_static"] is None and s["dual_mga"]["delta_map50_static_vs_rgb"] is None
+    assert s["dual_mga"]["map50_static"]["values"] == [pytest.approx(0.2)] * 2  # its own runs are not null
+    assert s["dual_mga"]["recall_agnostic_static"] is None and s["dual_mga"]["delta_recall_agnostic_static_vs_rgb"] is None
+    assert s["dual_mga"]["delta_map50_vs_rgb"]["n"] == 2  # the other keys are unchanged
+    f = contracts.metrics_path(cfg.evaluate.metrics_dir, "dual_mga_s1")
+    f.write_text(json.dumps({k: v for k, v in json.loads(f.read_text()).items() if k != "map50_moving"}))
+    from pipeline.config import DataError
+
+    with pytest.raises(DataError, match=r"dual_mga_s1\.json: no 'map50_moving' .*dvc repro -f evaluate@dual_mga_s1"):
+        run(cfg)
+    params = tmp_path / "params.yaml"
+    OmegaConf.save(cfg, params)
+    caplog.clear()
+    assert main(["--params", str(params)]) == 2
+    errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
+    assert len(errors) == 1 and "dual_mga_s1.json" in errors[0] and "\n" not in errors[0]
