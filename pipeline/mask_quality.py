@@ -148,6 +148,22 @@ def _xyxy(boxes: Sequence[contracts.TrackBox], sx: float = 1.0, sy: float = 1.0)
                      for b in boxes], np.float64).reshape(-1, 4)
 
 
+def read_stats(masks_dir: str | Path, split: str, seq: str) -> dict[str, Any]:
+    """The per-frame entries of the masks stage's stats file of ``seq``. A missing or unreadable file is an error, not
+    an empty one: without it every ghost region and every failed long pair of the sequence would go uncounted."""
+    f = contracts.mask_stats_path(masks_dir, split, seq)
+    if not f.is_file():
+        raise DataError(f"{f}: missing masks stats (the homographies of {split}/{seq}); run `dvc repro masks`")
+    try:
+        doc = json.loads(f.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DataError(f"{f}: unreadable masks stats ({exc}); rerun `dvc repro masks`") from None
+    frames = doc.get("frames") if isinstance(doc, dict) else None
+    if not isinstance(frames, dict):
+        raise DataError(f"{f}: no per-frame entries; rerun `dvc repro masks`")
+    return frames
+
+
 def split_truth(cfg: DictConfig, split: str) -> tuple[list[FrameTruth], str]:
     """Every frame of ``split`` with its boxes, states, speeds, ghost regions (packed size); and the state method."""
     interim, imgsz = cfg.data.interim_dir, int(cfg.train.imgsz)
@@ -158,10 +174,7 @@ def split_truth(cfg: DictConfig, split: str) -> tuple[list[FrameTruth], str]:
     state_file = contracts.motion_state_path(cfg.evaluate.motion_state_dir, split)
     if "speeds" not in doc:
         raise DataError(f"{state_file}: no per-box speeds (written before they existed); rerun `dvc repro motion_state`")
-    stats: dict[str, dict[str, Any]] = {}
-    for seq in contracts.by_sequence(rows):
-        f = contracts.mask_stats_path(cfg.masks.out_dir, split, seq)
-        stats[seq] = json.loads(f.read_text()).get("frames", {}) if f.is_file() else {}
+    stats = {seq: read_stats(cfg.masks.out_dir, split, seq) for seq in contracts.by_sequence(rows)}
     frames_of = {seq: {r.frame for r in rs} for seq, rs in contracts.by_sequence(rows).items()}
     out = []
     for r in contracts.sampled_rows(rows):  # the frames with masks (data.sample_every); t-k may be unsampled
@@ -176,6 +189,9 @@ def split_truth(cfg: DictConfig, split: str) -> tuple[list[FrameTruth], str]:
         xyxy = _xyxy(boxes, sx, sy)
         here = box_union(xyxy, ph, pw)
         entry = stats[r.sequence].get(str(r.frame))
+        if entry is None:
+            raise DataError(f"{contracts.mask_stats_path(cfg.masks.out_dir, split, r.sequence)}: no entry for frame "
+                            f"{r.frame}, a frame with masks; rerun `dvc repro masks`")
         ghosts: dict[str, np.ndarray | None] = {}
         for name, k in ks.items():
             H = contracts.stats_homography(entry, name)

@@ -120,3 +120,24 @@ def test_missing_pack_and_old_state_file_are_clear_errors(tiny):
     assert contracts.speed_bin_keys([1.0, 2.0, 4.0]) == [("lt_1", "<1"), ("1_2", "1-2"), ("2_4", "2-4"),
                                                          ("ge_4", ">=4")]
     assert contracts.speed_bin_keys([0.5]) == [("lt_0p5", "<0.5"), ("ge_0p5", ">=0.5")]
+
+
+def test_missing_or_incomplete_masks_stats_are_errors_not_empty(tiny):
+    """Without the masks stage's stats the ghosts and the frames without a t-5 reference would go uncounted: a
+    missing file, an unreadable one or one without a sampled frame's entry is a one-line error naming it."""
+    from pipeline.mask_quality import run
+
+    _write_kinds(tiny)
+    f = contracts.mask_stats_path(tiny.masks.out_dir, "val", "uav0000001_00001_v")
+    good = f.read_text()
+    f.unlink()
+    with pytest.raises(DataError, match=r"uav0000001_00001_v\.json: missing masks stats .*dvc repro masks"):
+        run(tiny)
+    f.write_text("{not json")
+    with pytest.raises(DataError, match=r"unreadable masks stats"):
+        run(tiny)
+    doc = json.loads(good)
+    del doc["frames"]["3"]
+    f.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match=r"no entry for frame 3, a frame with masks; rerun `dvc repro masks`"):
+        run(tiny)
