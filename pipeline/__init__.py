@@ -40,6 +40,7 @@ Libraries:
 - ``io``: atomic file writing, and one-line errors for outputs that cannot be written.
 - ``mot``: multi-object tracking scores through TrackEval with the VisDrone-MOT rules.
 - ``paper``: the paper's own numbers (Section IV), as data.
+- ``parity``: whether two runtimes of one detector agree (the export stage's check, the GPU check's).
 - ``results``: reading what the evaluation stages wrote, for report, figures and summarize.
 - ``runtime``: the online per-frame loop and frame sources shared by stream and track.
 - ``scene``: the synthetic video generator (pure functions, no files).

@@ -174,7 +174,7 @@ def test_engine_without_tensorrt_is_a_clear_error(tmp_path) -> None:
 
 
 def _bound(atol: float = 1e-3, match_iou: float = 0.99):
-    from pipeline.export import Bound
+    from pipeline.parity import Bound
 
     return Bound(atol, atol, match_iou)
 
@@ -205,7 +205,7 @@ def _raw(rows: list[tuple[float, float, int, float]]) -> np.ndarray:
 def test_parity_tolerates_scores_at_the_threshold_and_the_max_det_cut() -> None:
     """A score within the measured raw difference of conf or of the max_det cut may fall on either side
     in the two runtimes; any other unmatched detection is a real difference."""
-    from pipeline.export import compare
+    from pipeline.parity import compare
 
     frame = [(np.zeros((64, 64, 3), np.uint8), None)]
     eps = 5e-5
@@ -239,7 +239,7 @@ def test_parity_tolerates_a_class_tie_that_changes_nms() -> None:
     """An anchor whose two best class scores tie within the measured raw difference may take either class; under
     the other class it meets NMS against another box and is suppressed (seen on the paper test's yolov8s). Away from
     a tie the same missing detection is a real difference."""
-    from pipeline.export import compare
+    from pipeline.parity import compare
 
     frame = [(np.zeros((64, 64, 3), np.uint8), None)]
     eps = 5e-8
@@ -254,7 +254,7 @@ def test_parity_tolerates_a_class_tie_that_changes_nms() -> None:
     assert r["nms"][0]["one"] == 2 and r["nms"][0]["other"] == 1, r["nms"]
     assert r["nms"][0]["borderline"] == 1 and r["detections_match"]
     # only the tied anchor's own box is excused, and only a tie within the tolerance makes an anchor ambiguous
-    from pipeline.export import ambiguous_class_boxes, class_borderline
+    from pipeline.parity import ambiguous_class_boxes, class_borderline
 
     scores = np.array([[0.5, 0.5 + eps], [0.5, 0.3]], np.float32)
     boxes = np.array([[20, 20, 8, 8], [50, 50, 8, 8]], np.float32)
@@ -344,7 +344,7 @@ def _wrong_runtimes():
 def test_a_wrong_runtime_fails_the_detection_check(what: str) -> None:
     """However large its error, a wrong runtime cannot excuse its missing detections as borderline: a frame whose raw
     difference exceeds the bound excuses nothing."""
-    from pipeline.export import compare
+    from pipeline.parity import compare
 
     det = dict(_wrong_runtimes())[what]
     r = compare(_cell_net(), det, _cell_inputs(), OPS, BOUND)
@@ -355,7 +355,7 @@ def test_a_wrong_runtime_fails_the_detection_check(what: str) -> None:
 
 def test_a_right_runtime_passes_and_its_borderline_cases_stay_excused() -> None:
     """The same network with a float32-rounding-sized difference: everything matches or is excused."""
-    from pipeline.export import compare
+    from pipeline.parity import compare
 
     det = _cell_net("onnxruntime")
     net = det.forward
@@ -368,7 +368,7 @@ def test_a_right_runtime_passes_and_its_borderline_cases_stay_excused() -> None:
                                                                              ["channel_order", "pad_fill"]),
                                           ("uniform pad fill", ["pad_fill"])])
 def test_each_runtimes_own_input_path_is_checked(what: str, differs: list) -> None:
-    from pipeline.export import check_input_paths, input_path
+    from pipeline.parity import check_input_paths, input_path
 
     ref, det = _cell_net(), dict(_wrong_runtimes())[what]
     got = input_path(det)
@@ -386,7 +386,7 @@ def test_each_runtimes_own_input_path_is_checked(what: str, differs: list) -> No
 
 def test_engine_verdict_passes_fp16_rounding_and_fails_a_wrong_engine(tmp_path) -> None:
     """The TensorRT engine's verdict: within ENGINE_BOUND (FP16) it passes; a shifted box fails it."""
-    from pipeline.export import ENGINE_BOUND, engine_verdict
+    from pipeline.parity import ENGINE_BOUND, engine_verdict
 
     fp16 = _cell_net("tensorrt")
     net = fp16.forward
@@ -418,7 +418,8 @@ def test_a_wrong_pad_fill_in_the_onnx_record_fails_the_stage(cfg, tmp_path, monk
         export.export_variant(c, "dual_mga")
     rec = json.loads((tmp_path / "export" / "dual_mga" / "export.json").read_text())
     paths = rec["parity"]["input_path"]
-    assert paths["runtimes"]["onnxruntime"]["pad_fill"] == [114] * 4 and paths["expected"]["pad_fill"] == [114, 114, 114, 0]
+    assert paths["runtimes"]["onnxruntime"]["pad_fill"] == [114] * 4
+    assert paths["expected"]["pad_fill"] == [114, 114, 114, 0]
     assert rec["parity"]["passed"] is False
 
 

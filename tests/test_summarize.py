@@ -91,7 +91,8 @@ def test_a_null_metric_is_null_and_a_missing_key_names_the_runs_file(smoke_cfg, 
     s = run(cfg)
     assert s["rgb"]["map50_static"] is None and s["dual_mga"]["delta_map50_static_vs_rgb"] is None
     assert s["dual_mga"]["map50_static"]["values"] == [pytest.approx(0.2)] * 2  # its own runs are not null
-    assert s["dual_mga"]["recall_agnostic_static"] is None and s["dual_mga"]["delta_recall_agnostic_static_vs_rgb"] is None
+    assert s["dual_mga"]["recall_agnostic_static"] is None
+    assert s["dual_mga"]["delta_recall_agnostic_static_vs_rgb"] is None
     assert s["dual_mga"]["delta_map50_vs_rgb"]["n"] == 2  # the other keys are unchanged
     f = contracts.metrics_path(cfg.evaluate.metrics_dir, "dual_mga_s1")
     f.write_text(json.dumps({k: v for k, v in json.loads(f.read_text()).items() if k != "map50_moving"}))

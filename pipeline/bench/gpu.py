@@ -26,7 +26,7 @@ budget):
 6. ``export``: the export stage itself (``python -m pipeline.export`` in its own process, as DVC runs it: ONNX
    through ultralytics' exporter, onnxslim, parity against PyTorch with onnxruntime on the CPU, a TensorRT engine
    where TensorRT exists) on the weights the training left (an untrained checkpoint of the same architecture when
-   that run did not happen); then the stage's own parity check (:func:`pipeline.export.compare`, the same bound)
+   that run did not happen); then the stage's own parity check (:func:`pipeline.parity.compare`, the same bound)
    for the model on the check's device against onnxruntime. A variant whose export fails, times out or fails
    either parity fails the section.
 7. ``latency``: the network at batch 1 on a tensor already on the device, FP32 and FP16 (``model.half()``), rgb and
@@ -34,7 +34,7 @@ budget):
    x1.104 (79.6 / 72.1 FPS, TensorRT on a Jetson); onnxruntime CPU the same way; and the whole
    :meth:`~pipeline.yolo.infer.Detector.detect` (letterbox, copies, network, NMS) on a frame.
 8. ``tensorrt``: "not available: <reason>" unless ``import tensorrt`` works; then the engine's latency and the
-   export stage's verdict on it (:data:`pipeline.export.ENGINE_BOUND`: its measured score and box differences);
+   export stage's verdict on it (:data:`pipeline.parity.ENGINE_BOUND`: its measured score and box differences);
    an engine not built, or one that failed its verdict, fails the section.
 9. ``stream``: the online runtime (:func:`pipeline.runtime.drive`, what ``pipeline.stream`` runs) with the GPU
    dual_mga detector, sequential and pipelined (front end of frame t+1 in a thread while the detector runs frame t),
@@ -46,8 +46,8 @@ unbreakable tail). Numbers are from one run on one machine, untrained or briefly
 cost, not its accuracy).
 
 Precision: "FP32" means FP32. PyTorch lets cuDNN run FP32 convolutions as TF32 on GPUs that have it; the latency,
-detect() and stream sections and the device parity run with TF32 off (:func:`strict_fp32`), training with PyTorch's
-defaults as pipeline.train does (both recorded: ``precision``, ``machine.tf32_defaults``).
+detect() and stream sections and the device parity run with TF32 off (:func:`pipeline.yolo.bench.strict_fp32`),
+training with PyTorch's defaults as pipeline.train does (both recorded: ``precision``, ``machine.tf32_defaults``).
 
 Verdict: ``passed`` is true when every section is ``ok`` (``tensorrt`` may be ``not available``); ``summary`` says
 in one line each section's status (the per-run statuses of train and export, and why a section was skipped). It is
@@ -55,7 +55,6 @@ the first line of gpu.md and logged at the end, and the command exits 1 when the
 """
 from __future__ import annotations
 
-import contextlib
 import datetime as dt
 import importlib.metadata as md
 import logging
@@ -69,7 +68,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import cv2
 import numpy as np
@@ -174,22 +173,10 @@ def third_party_imports() -> dict[str, str]:
     return out
 
 
-@contextlib.contextmanager
-def strict_fp32() -> Iterator[dict[str, bool]]:
-    """FP32 that is FP32: cuDNN convolutions and CUDA matmuls without TF32 inside the block (PyTorch lets cuDNN
-    convolutions run as TF32 by default on GPUs that have it), the previous flags restored after."""
-    import torch
-
-    old = torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32
-    torch.backends.cudnn.allow_tf32 = torch.backends.cuda.matmul.allow_tf32 = False
-    try:
-        yield {"cudnn_allow_tf32": False, "matmul_allow_tf32": False}
-    finally:
-        torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32 = old
-
-
-PRECISION = ("FP32 figures (latency, detect(), stream, the device parity) run with TF32 off (strict_fp32); training "
-             "runs with PyTorch's defaults (AMP, cuDNN convolutions in TF32 where the GPU has it), as pipeline.train does")
+PRECISION = ("FP32 figures (latency, detect(), stream, the device parity) run with TF32 off "
+             "(pipeline.yolo.bench.strict_fp32); "
+             "training runs with PyTorch's defaults (AMP, cuDNN convolutions in TF32 where the GPU has it), as "
+             "pipeline.train does")
 
 
 class Check:
@@ -261,13 +248,15 @@ class Check:
     # -- sections
     @staticmethod
     def _fp32(fn: Callable[[], dict[str, Any]]) -> dict[str, Any]:
-        """``fn()`` with FP32 as FP32 (:func:`strict_fp32`); the flags it ran with in its result."""
+        """``fn()`` with FP32 as FP32 (:func:`pipeline.yolo.bench.strict_fp32`); the flags it ran with in its
+        result."""
+        from pipeline.yolo.bench import strict_fp32
+
         with strict_fp32() as flags:
             return {**fn(), "tf32": flags}
 
     def machine(self) -> dict[str, Any]:
         import psutil
-        import torch
 
         from pipeline.env import cpu_model, versions
         from pipeline.yolo.bench import cuda_facts
@@ -280,8 +269,6 @@ class Check:
                 "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
                 "memory_gib": round(psutil.virtual_memory().total / 2**30, 1), "platform": platform.platform(),
                 "opencv_threads": cv2.getNumThreads(),
-                "tf32_defaults": {"cudnn_allow_tf32": torch.backends.cudnn.allow_tf32,
-                                  "matmul_allow_tf32": torch.backends.cuda.matmul.allow_tf32},
                 "versions": versions()}
 
     def data(self) -> dict[str, Any]:
@@ -506,10 +493,11 @@ class Check:
         return rec["status"] == "ok"
 
     def _device_parity(self, cfg: Any, name: str, folder: Path) -> dict[str, Any]:
-        """The export stage's own parity check (:func:`pipeline.export.compare`, same bound) for a second pair of
+        """The export stage's own parity check (:func:`pipeline.parity.compare`, same bound) for a second pair of
         runtimes: the model on the check's device (strict FP32) against onnxruntime on the CPU."""
         from pipeline import contracts
-        from pipeline.export import Bound, compare, read_packed
+        from pipeline.parity import Bound, compare, read_packed
+        from pipeline.yolo.bench import strict_fp32
         from pipeline.yolo.infer import load_detector
 
         e = cfg.export
@@ -840,7 +828,7 @@ def _md_export(doc: dict[str, Any]) -> list[str]:
     lines = ["## ONNX export and parity", "",
              "`python -m pipeline.export` (the export stage, its own process): onnxruntime CPU against PyTorch CPU "
              "on the packed val frames, each through its own pre-processing; the model on the check's device "
-             "against onnxruntime through the same check (`pipeline.export.compare`).", "",
+             "against onnxruntime through the same check (`pipeline.parity.compare`).", "",
              "| run | status | weights | export s (both variants) | max abs diff (bound) | detections match | "
              f"input path | {doc['device']} torch vs ORT: max abs diff, detections match |",
              "|---|---|---|---|---|---|---|---|"]

@@ -1,18 +1,20 @@
 """The torch side of the GPU check (:mod:`pipeline.bench.gpu`): a timed training run through the project's trainer,
-network timing at batch 1 (FP32 and FP16), an untrained checkpoint in a run directory, and the CUDA facts.
+network timing at batch 1 (FP32 and FP16), an untrained checkpoint in a run directory, the CUDA facts, and FP32
+without TF32 (:func:`strict_fp32`).
 
 Kept here because only ``pipeline/yolo/`` imports torch and ultralytics; the orchestration, the data and the report
 live in :mod:`pipeline.bench.gpu`.
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import logging
 import math
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 from pipeline.yolo.offline import ensure_offline
 
@@ -41,7 +43,9 @@ def cuda_facts(device: str) -> dict[str, Any]:
     out: dict[str, Any] = {"torch": torch.__version__, "cuda_runtime": torch.version.cuda,
                            "cudnn": torch.backends.cudnn.version() if torch.backends.cudnn.is_available() else None,
                            "cuda_available": torch.cuda.is_available(),
-                           "gpu_count": torch.cuda.device_count() if torch.cuda.is_available() else 0}
+                           "gpu_count": torch.cuda.device_count() if torch.cuda.is_available() else 0,
+                           "tf32_defaults": {"cudnn_allow_tf32": torch.backends.cudnn.allow_tf32,
+                                             "matmul_allow_tf32": torch.backends.cuda.matmul.allow_tf32}}
     if device.startswith("cuda") and torch.cuda.is_available():
         p = torch.cuda.get_device_properties(device)
         out.update(gpu=p.name, gpu_memory_gib=round(p.total_memory / 2**30, 2),
@@ -49,6 +53,18 @@ def cuda_facts(device: str) -> dict[str, Any]:
     else:
         out["gpu"] = None
     return out
+
+
+@contextlib.contextmanager
+def strict_fp32() -> Iterator[dict[str, bool]]:
+    """FP32 that is FP32: cuDNN convolutions and CUDA matmuls without TF32 inside the block (PyTorch lets cuDNN
+    convolutions run as TF32 by default on GPUs that have it), the previous flags restored after."""
+    old = torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32
+    torch.backends.cudnn.allow_tf32 = torch.backends.cuda.matmul.allow_tf32 = False
+    try:
+        yield {"cudnn_allow_tf32": False, "matmul_allow_tf32": False}
+    finally:
+        torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32 = old
 
 
 def reset_inference_flags() -> dict[str, Any]:
