@@ -28,7 +28,7 @@ budget):
    where TensorRT exists) on the weights the training left (an untrained checkpoint of the same architecture when
    that run did not happen); then the stage's own parity check (:func:`pipeline.parity.compare`, the same bound)
    for the model on the check's device against onnxruntime. A variant whose export fails, times out or fails
-   either parity fails the section.
+   either parity fails the section (a failed device parity alone still lets latency and stream run).
 7. ``latency``: the network at batch 1 on a tensor already on the device, FP32 and FP16 (``model.half()``), rgb and
    dual_mga alternating in rounds (same machine state), median and p95, the dual_mga / rgb ratio against the paper's
    x1.104 (79.6 / 72.1 FPS, TensorRT on a Jetson); onnxruntime CPU the same way; and the whole
@@ -202,7 +202,7 @@ class Check:
     def section(self, name: str, fn: Callable[[], Any], needs: tuple[str, ...] = ()) -> None:
         """Run ``fn`` as section ``name`` (see the module docstring) and write the files."""
         secs = self.doc["sections"]
-        failed = [n for n in needs if secs.get(n, {}).get("status") != "ok"]
+        failed = [n for n in needs if secs.get(n, {}).get("status") not in USABLE]
         if failed:
             why = ", ".join(f"{n} {secs.get(n, {}).get('status', 'not run')}" for n in failed)
             secs[name] = {"status": "skipped", "reason": f"skipped because an earlier section did not succeed: {why}",
@@ -460,7 +460,9 @@ class Check:
                 rec = out[f"{name}@{s}"]
                 rec["export_s_all_variants"] = took
                 errors += not self._export_record(rec, cfg, name, code, tail)
-        return {"_status": "ok" if not errors else "error", "variants": out}
+        states = {r["status"] for r in out.values()}
+        status = "ok" if not errors else "device parity failed" if states <= {"ok", "device parity failed"} else "error"
+        return {"_status": status, "variants": out}
 
     def _export_record(self, rec: dict[str, Any], cfg: Any, name: str, code: int | None, tail: str) -> bool:
         """Fill ``rec`` from the export stage's record of ``name`` (exit ``code``, None: timed out; ``tail``: its
@@ -676,6 +678,9 @@ class Check:
 
 SECTIONS = ("machine", "data", "frontend", "dataset", "train", "export", "latency", "tensorrt", "stream")
 PASSING = ("ok", "not available")  # a section in any other state fails the check
+# what the sections after a section may still use: an export whose only failure is the device parity (the model on
+# the GPU against onnxruntime) leaves every model file the latency and stream sections time
+USABLE = ("ok", "device parity failed")
 
 
 def runs_status(runs: dict[str, dict[str, Any]]) -> str:

@@ -176,6 +176,13 @@ def test_train_and_export_report_each_run_and_any_failure_fails_the_section(tmp_
     c = check.cfg_for(64)
     assert not check._export_record(rec, c, "rgb", None, "pipeline.export timed out after 60 s")
     assert rec == {"status": "error", "error": "pipeline.export timed out after 60 s"}
+    # a failed device parity fails the check but leaves the models for the sections after it
+    check.doc["sections"]["export"] = {"status": "device parity failed"}
+    check.section("after_export", lambda: {"timed": True}, needs=("export",))
+    check.doc["sections"]["dataset"] = {"status": "error"}
+    check.section("after_dataset", lambda: {}, needs=("dataset",))
+    assert check.doc["sections"]["after_export"]["status"] == "ok" and check.doc["passed"] is False
+    assert check.doc["sections"]["after_dataset"]["status"] == "skipped"
 
 
 def test_no_section_starts_after_the_budget(tmp_path):
