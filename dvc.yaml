@@ -444,6 +444,7 @@ stages:
         - pipeline/env.py
         - pipeline/export.py
         - pipeline/io.py
+        - pipeline/parity.py
         - pipeline/schema.py
         - pipeline/scoring.py
         - pipeline/yolo/__init__.py

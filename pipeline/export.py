@@ -23,21 +23,35 @@ Output ``<export.out_dir>/<variant>/`` (written in a temporary folder and moved 
     {"variant", "channels", "imgsz": [h, w], "weights",
      "onnx": {"path", "input", "input_shape", "output", "output_shape", "opset", "dynamic", "bytes"},
      "parity": {"frames", "source", "atol", "max_abs_diff", "max_abs_diff_boxes", "max_abs_diff_scores",
-                "within_atol", "nms": [{"conf", "iou", "max_det", "torch", "onnx", "matched", "borderline", "match"},
-                ...],
-                "detections_match", "passed"},
-     "tensorrt": "skipped: <reason>" | {"path", "half", "parity": {"max_abs_diff", "nms": [...]}},
+                "max_abs_diff_boxes_scored", "bound": {"scores", "boxes_px", "match_iou", "box_difference_over"},
+                "frames_beyond_bound", "within_atol",
+                "nms": [{"conf", "iou", "max_det", "torch", "onnxruntime", "matched", "borderline", "match"}, ...],
+                "detections_match",
+                "input_path": {"expected": {"channel_order", "pad_fill", "mask_kind"},
+                               "runtimes": {"torch" | "onnxruntime": {"channel_order", "pad_fill", "mask_kind",
+                                                                     "imgsz", "differs", "agrees"}},
+                               "agree"},
+                "passed"},
+     "tensorrt": "skipped: <reason>" | {"path", "half", "parity": {... as above, "tensorrt" for "onnxruntime"},
+                                        "input_path": {...}, "passed"},
      "versions": {"torch", "onnx", "onnxruntime", "ultralytics", "tensorrt"}}
 
-Parity (the stage fails when it does not hold): on ``export.parity_frames`` real packed val images, fed through
-the same pre-processing to both runtimes, the largest |onnx - torch| over the raw head output (boxes in input
-pixels and class scores) must be <= ``export.parity_atol``, and after NMS (at the evaluation operating point
-``evaluate.conf``/``iou``/``max_det`` and at the deployment one ``export.predict_conf``/``predict_max_det``) both must
-give the same detections: one-to-one matches with the same class and IoU >= ``export.parity_match_iou``, except
-``borderline`` ones, whose score lies within the frame's measured raw score difference of the conf threshold or of
-the ``max_det`` cut, or whose overlap with a kept box of its class lies within the measured box difference of the NMS
-threshold (either side of the cut is then right). The TensorRT engine (FP16) is compared too, for the
-record only (FP16 does not meet an FP32 tolerance).
+Parity (the stage fails when it does not hold): on ``export.parity_frames`` real packed val images, each runtime
+through its own pre-processing (letterbox with the pad fill of its own input record, its channel order), the
+largest |onnx - torch| over the raw head output (boxes in input pixels and class scores) must be <=
+``export.parity_atol``, and after NMS (at the evaluation operating point ``evaluate.conf``/``iou``/``max_det`` and at
+the deployment one ``export.predict_conf``/``predict_max_det``) both must give the same detections: one-to-one
+matches with the same class and IoU >= ``export.parity_match_iou``, except ``borderline`` ones, whose score lies
+within the frame's measured raw score difference of the conf threshold or of the ``max_det`` cut, or whose overlap
+with a kept box of its class lies within the measured box difference of the NMS threshold (either side of the cut is
+then right). Only a frame whose measured difference is itself within the bound excuses anything
+(:func:`pipeline.parity.compare`): the excuses cannot grow with the error. Each runtime's input path is probed
+(:func:`pipeline.parity.input_path`: the channel order and pad fill its pre-processing feeds the network, its mask
+kind) and must agree with the weights' record.
+
+The TensorRT engine gets the same check against :data:`pipeline.parity.ENGINE_BOUND` (FP16: scores, boxes in pixels
+over the anchors that can become detections, a match IoU of 0.5); an engine that is built and fails it fails the
+stage, with the record kept.
 """
 from __future__ import annotations
 
@@ -55,177 +69,12 @@ from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.env import versions
 from pipeline.io import atomic_write_json
-from pipeline.scoring import greedy_match
+from pipeline.parity import (ENGINE_BOUND, Bound, ParityError, check_input_paths, compare, engine_verdict,
+                             input_path, paths_line, read_packed)
 
 log = logging.getLogger("pipeline.export")
 
 INPUT_NAME = "images"
-
-
-class ParityError(DataError):
-    """The exported model does not reproduce the PyTorch outputs within the configured bound."""
-
-
-def read_packed(path: Path, channels: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """(BGR frame, mask or None) of a packed 4-channel PNG, as the model of ``channels`` reads it."""
-    import cv2
-
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataError(f"{path}: unreadable image")
-    if img.ndim == 2:
-        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    frame = np.ascontiguousarray(img[:, :, :3])
-    if channels == 3:
-        return frame, None
-    if img.shape[2] < 4:
-        raise DataError(f"{path}: {img.shape[2]} channels, a {channels}-channel model needs the motion channel")
-    return frame, np.ascontiguousarray(img[:, :, 3])
-
-
-def match_detections(a: Any, b: Any, iou: float) -> int:
-    """How many detections of ``a`` have a one-to-one partner in ``b`` with the same class and IoU >= ``iou``."""
-    return len(_pairs(a, b, iou))
-
-
-def _pairs(a: Any, b: Any, iou: float) -> list[tuple[int, int]]:
-    if len(a) == 0 or len(b) == 0:
-        return []
-    return list(greedy_match(a.boxes, b.boxes, iou, a.classes, b.classes))
-
-
-def borderline(score: float, conf: float, max_det: int, other: Any, tol: float) -> bool:
-    """Whether a detection without a partner may lack it because its score is within ``tol`` (the measured raw score
-    difference) of a cut: of the ``conf`` threshold, or of the ``max_det`` cut of ``other`` (full, and its lowest
-    kept score within ``tol`` of this one). A score that close may fall on either side in the two runtimes."""
-    if abs(float(score) - conf) <= tol:
-        return True
-    return len(other) >= max_det and float(score) <= float(np.min(other.scores)) + tol
-
-
-def _iou_range(a: np.ndarray, b: np.ndarray, eps: float) -> tuple[float, float]:
-    """Bounds of the IoU of xyxy boxes ``a`` and ``b`` when every corner may move by up to ``eps`` px."""
-    def area(x: np.ndarray) -> float:
-        return float(max(0.0, x[2] - x[0]) * max(0.0, x[3] - x[1]))
-
-    def inter(x: np.ndarray, y: np.ndarray) -> float:
-        return area(np.array([max(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), min(x[3], y[3])]))
-
-    e = np.array([-eps, -eps, eps, eps])
-    ga, gb, sa, sb = a + e, b + e, a - e, b - e  # grown and shrunk
-    i_max, i_min = inter(ga, gb), inter(sa, sb)
-    u_min = max(area(sa), area(sb), area(sa) + area(sb) - i_max)
-    u_max = area(ga) + area(gb) - i_min
-    return (i_min / u_max if u_max > 0 else 0.0), (min(1.0, i_max / u_min) if u_min > 0 else 1.0)
-
-
-def nms_borderline(own: Any, i: int, iou: float, tol: float, eps: float) -> bool:
-    """Whether detection ``i`` of ``own`` may be missing from the other runtime because of NMS: it overlaps a kept
-    detection of the same class with at least its score (within ``tol``) by an IoU that corners moved by ``eps``
-    (the measured box difference) can carry across the NMS threshold ``iou``."""
-    for k in range(len(own)):
-        if k != i and own.classes[k] == own.classes[i] and float(own.scores[k]) >= float(own.scores[i]) - tol:
-            lo, hi = _iou_range(own.boxes[i].astype(np.float64), own.boxes[k].astype(np.float64), eps)
-            if lo <= iou < hi:
-                return True
-    return False
-
-
-def ambiguous_class_boxes(scores: Sequence[np.ndarray], boxes: np.ndarray, conf: float, tol: float) -> np.ndarray:
-    """xyxy boxes of the anchors whose best class may differ between the runtimes: in one of them (``scores``: each
-    runtime's (N, nc) class scores) the two best class scores lie within ``tol`` and the best is within ``tol`` of
-    ``conf`` or above. Such an anchor's detection may carry another class, and so meet NMS against another box, in
-    the other runtime."""
-    from pipeline.yolo.infer import xywh2xyxy
-
-    amb = np.zeros(boxes.shape[0], bool)
-    for sc in scores:
-        if sc.shape[-1] < 2:
-            continue
-        top2 = np.sort(sc, axis=1)[:, -2:]
-        amb |= (top2[:, 1] - top2[:, 0] <= tol) & (top2[:, 1] > conf - tol)
-    return xywh2xyxy(boxes[amb].astype(np.float32)) if amb.any() else np.zeros((0, 4), np.float32)
-
-
-def class_borderline(box: np.ndarray, ambiguous: np.ndarray, eps: float) -> bool:
-    """Whether a detection's box is that of an anchor of :func:`ambiguous_class_boxes` (every corner within
-    ``eps``, the measured box difference)."""
-    if not len(ambiguous):
-        return False
-    return bool((np.abs(ambiguous - box[None, :]).max(1) <= eps + 1e-4).any())
-
-
-def agreement(da: Any, db: Any, op: tuple[float, float, int], match_iou: float, tol: float,
-              eps: float = 0.0, ambiguous: np.ndarray | None = None) -> tuple[int, int]:
-    """(matched, borderline) of two runtimes' detections of one frame at operating point ``op``: one-to-one
-    matches (same class, IoU >= ``match_iou``), and the unmatched ones that :func:`borderline` (a score at the conf
-    or max_det cut, within ``tol``), :func:`nms_borderline` (an overlap at the NMS threshold, within box
-    movements of ``eps``) or :func:`class_borderline` (an anchor whose best class is a tie within ``tol``)
-    excuses."""
-    conf, iou, max_det = op
-    pairs = _pairs(da, db, match_iou)
-    amb = np.zeros((0, 4), np.float32) if ambiguous is None else ambiguous
-    excused = 0
-    for own, other, side in ((da, db, 0), (db, da, 1)):
-        for i in sorted(set(range(len(own))) - {p[side] for p in pairs}):
-            excused += bool(borderline(float(own.scores[i]), conf, max_det, other, tol)
-                            or nms_borderline(own, i, iou, tol, eps)
-                            or class_borderline(own.boxes[i].astype(np.float32), amb, eps))
-    return len(pairs), int(excused)
-
-
-def compare(ref: Any, other: Any, inputs: list[tuple[np.ndarray, np.ndarray | None]],
-            ops: Sequence[tuple[float, float, int]], match_iou: float) -> dict[str, Any]:
-    """Raw-output differences and detection agreement of two detectors on the same inputs.
-
-    YOLO heads: the raw head output (boxes in input pixels, class scores) is compared anchor by anchor. RT-DETR's
-    decoder already selects its top-k queries by score, so near-equal scores may be ranked differently by the two
-    runtimes: there the raw difference is taken over the one-to-one matched detections of the first operating point
-    (same class, IoU >= ``match_iou``) instead of row by row.
-
-    Detections agree when every detection has a partner, except those whose score lies within the frame's measured
-    raw score difference of the conf threshold or of the max_det cut (:func:`borderline`), whose overlap with a
-    kept box lies within the measured box difference of the NMS threshold (:func:`nms_borderline`), or whose anchor's
-    two best class scores tie within that difference (:func:`class_borderline`: the class, and so the NMS it meets,
-    may differ): within the
-    tolerance either side of a cut is right, so exact set equality there would fail correct exports (issue 21.5).
-    """
-    from pipeline.yolo.infer import MAX_WH
-
-    d_box = d_cls = 0.0
-    counts = {op: [0, 0, 0, 0] for op in ops}  # ref, other, matched, borderline
-    for frame, mask in inputs:
-        x, _ = ref.preprocess(frame, mask)
-        ya, yb = ref.forward(x), other.forward(x)
-        if ya.shape != yb.shape:
-            raise ParityError(f"output shapes differ: {ref.backend} {ya.shape} vs {other.backend} {yb.shape}")
-        (ba, sa), (bb, sb) = ref.parts(ya), other.parts(yb)
-        if ref.head == "yolo":
-            frame_cls = float(np.abs(sa.astype(np.float64) - sb).max()) if sa.size else 0.0
-            frame_box = float(np.abs(ba.astype(np.float64) - bb).max()) if ba.size else 0.0
-            # a corner moves by up to |dcx| + |dw| / 2; NMS adds class offsets in float32, which rounds at their ulp
-            eps = 1.5 * frame_box + float(np.spacing(np.float32(MAX_WH * max(1, sa.shape[-1]))))
-        else:
-            frame_cls = frame_box = 0.0
-            da, db = ref.decode(ya, *ops[0]), other.decode(yb, *ops[0])
-            for i, j in greedy_match(da.boxes, db.boxes, match_iou, da.classes, db.classes):
-                frame_box = max(frame_box, float(np.abs(da.boxes[i].astype(np.float64) - db.boxes[j]).max()))
-                frame_cls = max(frame_cls, abs(float(da.scores[i]) - float(db.scores[j])))
-            eps = frame_box  # no NMS in RT-DETR's decoder: eps is not used by its cuts
-        d_cls, d_box = max(d_cls, frame_cls), max(d_box, frame_box)
-        for op in ops:
-            da, db = ref.decode(ya, *op), other.decode(yb, *op)
-            amb = ambiguous_class_boxes((sa, sb), ba, op[0], frame_cls) if ref.head == "yolo" else None
-            matched, excused = agreement(da, db, op, match_iou, frame_cls, eps, amb)
-            c = counts[op]
-            c[0] += len(da)
-            c[1] += len(db)
-            c[2] += matched
-            c[3] += excused
-    nms = [{"conf": op[0], "iou": op[1], "max_det": op[2], ref.backend: c[0], other.backend: c[1],
-            "matched": c[2], "borderline": c[3], "match": c[0] + c[1] == 2 * c[2] + c[3]} for op, c in counts.items()]
-    return {"max_abs_diff": max(d_box, d_cls), "max_abs_diff_boxes": d_box, "max_abs_diff_scores": d_cls,
-            "nms": nms, "detections_match": all(r["match"] for r in nms), "head": ref.head}
 
 
 def ensure_input_name(path: Path, name: str = INPUT_NAME) -> dict[str, Any]:
@@ -318,19 +167,25 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
         inputs = [read_packed(p, ref.channels) for p in files]
         ops = [(float(cfg.evaluate.conf), float(cfg.evaluate.iou), int(cfg.evaluate.max_det)),
                (float(e.predict_conf), float(cfg.evaluate.iou), int(e.predict_max_det))]
-        par = compare(ref, ort_det, inputs, ops, float(e.parity_match_iou))
+        par = compare(ref, ort_det, inputs, ops, Bound(atol, atol, float(e.parity_match_iou)))
         parity = {"frames": len(inputs), "source": str(folder), "atol": atol, **par}
         parity["within_atol"] = par["max_abs_diff"] <= atol
-        parity["passed"] = bool(parity["within_atol"] and par["detections_match"])
-        log.info("%s: ONNX vs PyTorch on %d val images: max |diff| %.3g (boxes %.3g px, scores %.3g), "
-                 "detections %s", name, len(inputs), par["max_abs_diff"], par["max_abs_diff_boxes"],
-                 par["max_abs_diff_scores"], "match" if par["detections_match"] else "DIFFER")
+        parity["input_path"] = check_input_paths([input_path(ref), input_path(ort_det)], int(v.channels),
+                                                 ref.pad_fill or fill, mask_kind)
+        parity["passed"] = bool(parity["within_atol"] and par["detections_match"] and parity["input_path"]["agree"])
+        log.info("%s: ONNX vs PyTorch on %d val images, each through its own pre-processing: max |diff| %.3g "
+                 "(boxes %.3g px, scores %.3g), detections %s, input path %s", name, len(inputs), par["max_abs_diff"],
+                 par["max_abs_diff_boxes"], par["max_abs_diff_scores"],
+                 "match" if par["detections_match"] else "DIFFER", paths_line(parity["input_path"]))
         del ort_det
 
         ok, why = tensorrt_status()
         trt: Any = f"skipped: {why}"
-        if ok:
-            trt = build_engine(pt, tmp, out, imgsz, cfg, ref, inputs, ops)
+        if ok and parity["passed"]:
+            trt = build_engine(pt, tmp, out, imgsz, cfg, ref, inputs, ops, (int(v.channels), ref.pad_fill or fill,
+                                                                            mask_kind))
+        elif ok:
+            trt = "skipped: the ONNX parity failed (the engine is built from the same export)"
 
         record = {
             "variant": name,
@@ -356,7 +211,16 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
     if not parity["passed"]:
         raise ParityError(
             f"{name}: ONNX does not reproduce PyTorch: max |diff| {par['max_abs_diff']:.3g} "
-            f"(bound {atol_key}={atol}), detections match: {par['detections_match']} "
+            f"(bound {atol_key}={atol}), detections match: {par['detections_match']}, input path: "
+            f"{paths_line(parity['input_path'])} (details in {out / 'export.json'})"
+        )
+    if isinstance(trt, dict) and not trt["passed"]:
+        p = trt["parity"]
+        raise ParityError(
+            f"{name}: the TensorRT engine does not reproduce PyTorch within the engine bound "
+            f"(pipeline.parity.ENGINE_BOUND {ENGINE_BOUND.as_dict()}): scores {p['max_abs_diff_scores']:.3g}, boxes "
+            f"{p['max_abs_diff_boxes_scored']:.3g} px, detections match: {p['detections_match']}, input path: "
+            f"{paths_line(trt['input_path'])}; set export.tensorrt_half=false or leave TensorRT out "
             f"(details in {out / 'export.json'})"
         )
     log.info("%s: wrote %s (tensorrt: %s)", name, out, trt if isinstance(trt, str) else trt["path"])
@@ -364,9 +228,13 @@ def export_variant(cfg: DictConfig, name: str) -> dict[str, Any]:
 
 
 def build_engine(pt: Path, tmp: Path, out: Path, imgsz: int, cfg: DictConfig, ref: Any,
-                 inputs: list[tuple[np.ndarray, np.ndarray | None]], ops: Sequence[tuple[float, float, int]]) -> Any:
-    """TensorRT engine through ultralytics' exporter (FP16 when ``export.tensorrt_half``); a failure is recorded
-    as ``"skipped: <reason>"`` so the stage still succeeds on machines whose TensorRT cannot build it."""
+                 inputs: list[tuple[np.ndarray, np.ndarray | None]], ops: Sequence[tuple[float, float, int]],
+                 record: tuple[int, Sequence[int], str | None]) -> Any:
+    """TensorRT engine through ultralytics' exporter (FP16 when ``export.tensorrt_half``), checked against PyTorch
+    on the parity frames, each through its own pre-processing, within :data:`pipeline.parity.ENGINE_BOUND`; its
+    input path against the weights' ``record`` (channels, pad fill, mask kind). A build or load failure is recorded as ``"skipped:
+    <reason>"`` so the stage still succeeds on machines whose TensorRT cannot build it; an engine that is built and
+    fails the check fails the stage (:func:`export_variant`)."""
     from pipeline.yolo.exporter import export_engine
     from pipeline.yolo.infer import load_detector
 
@@ -374,14 +242,10 @@ def build_engine(pt: Path, tmp: Path, out: Path, imgsz: int, cfg: DictConfig, re
     try:
         engine = export_engine(pt, tmp / "model.engine", imgsz, bool(e.tensorrt_half), bool(e.dynamic), int(e.opset))
         det = load_detector(engine, device="cuda:0")
-        par = compare(ref, det, inputs, ops, float(e.parity_match_iou))
     except Exception as exc:  # noqa: BLE001  any TensorRT/driver failure must not fail the ONNX export
         log.warning("TensorRT engine not built: %s", exc)
         return f"skipped: TensorRT build failed ({type(exc).__name__}: {exc})"
-    log.info("TensorRT engine: max |diff| vs PyTorch %.3g, detections %s", par["max_abs_diff"],
-             "match" if par["detections_match"] else "differ (FP16)")
-    return {"path": str(out / "model.engine"), "half": bool(e.tensorrt_half),
-            "parity": par}
+    return engine_verdict(ref, det, inputs, ops, record, out / "model.engine", bool(e.tensorrt_half))
 
 
 def run(cfg: DictConfig, variant: str | None = None) -> list[dict[str, Any]]:
