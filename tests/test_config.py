@@ -115,7 +115,7 @@ def test_wrong_type_and_group_switch_are_one_clear_line(tmp_path, caplog):
     (None, r"PARAMS: masks\.mode: 'fast'"),  # a bad value in the file names the file, not an override
 ])
 def test_cli_values_are_reported_as_cli_values(tmp_path, override, where):
-    """Issue 21.3: a bad value given on the command line names the override; one in the file names the file."""
+    """A bad value given on the command line names the override; one in the file names the file."""
     p = tmp_path / "params.yaml"
     text = compose_params(["experiment=smoke"])
     p.write_text(text if override else text.replace("mode: offline", "mode: fast", 1))

@@ -135,14 +135,14 @@ def test_smoke_dag_end_to_end(tmp_path):
     # Everything is cached: a second repro has nothing to do.
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "changed" not in status, status
-    # Issue 22: deps are per file, so an edit of pipeline/yolo/track.py reruns the track stages only.
+    # Deps are per file, so an edit of pipeline/yolo/track.py reruns the track stages only.
     track_py = repo / "pipeline/yolo/track.py"
     original = track_py.read_text()
     track_py.write_text(original + "# touched by tests/test_dag.py\n")
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "track@" in status and "train@" not in status and "evaluate@" not in status, status
     track_py.write_text(original)
-    # Issue 22: a rerun of the masks stage with unchanged inputs writes the same data (timings are not in it), so
+    # A rerun of the masks stage with unchanged inputs writes the same data (timings are not in it), so
     # dvc.lock keeps its hashes and no stage downstream is out of date. The masks are removed first: a resumed run
     # that skips every frame would prove nothing (on the smoke data the recompute takes seconds).
     lock = (repo / "dvc.lock").read_text()
@@ -151,6 +151,50 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert _outs(repo, "masks") == _outs_of(lock, "masks")
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "changed" not in status, status
+    # Timings are not in dvc.lock: a forced rerun of a train and an evaluate stage on unchanged inputs writes the
+    # same outputs (the seconds and the step floor go to the run's timing record, which no stage declares).
+    lock = (repo / "dvc.lock").read_text()
+    for stage in ("train@rgb", "evaluate@rgb"):
+        _sh(["dvc", "repro", "-f", "-s", stage], repo, timeout=900)
+        assert _outs(repo, stage) == _outs_of(lock, stage), stage
+    timing = json.loads((repo / params["train"]["timing_dir"] / "rgb.json").read_text())
+    assert timing["train"]["floor_step_seconds"] > 0 and "inference" in timing["evaluate"]["speed_ms"]
+    assert "speed_ms" not in json.loads((repo / "reports/metrics/info/rgb.json").read_text())
+    status = _sh(["dvc", "status"], repo, timeout=120)
+    assert "changed" not in status, status
+    # Per-run deps: a change of the oracle's packed set reruns the oracle's runs and no other run.
+    oracle_runs = {r for r, x in params["ablation"]["runs"].items() if x["mask"] == "oracle"}
+    assert oracle_runs and len(oracle_runs) < len(runs)
+    label = sorted((repo / params["data"]["packed_dir"] / "oracle" / "labels" / "val").glob("*.txt"))[0]
+    original = label.read_text()
+    label.write_text(original + "\n")
+    changed = _changed_stages(_sh(["dvc", "status"], repo, timeout=120))
+    per_run = {s for s in changed if s.startswith(("train@", "evaluate@"))}
+    assert per_run == {f"{s}@{r}" for s in ("train", "evaluate") for r in oracle_runs}, changed
+    label.write_text(original)
+    # Adding a mask kind (the toy kind of tests/test_kinds_dag.py) leaves every run unchanged, before and after the
+    # new kind's masks and packed set are made.
+    from test_kinds_dag import ANCHOR, TOY
+
+    reg = repo / "pipeline/motion/kinds.py"
+    reg.write_text(reg.read_text().replace(ANCHOR, TOY + ANCHOR, 1))
+    conf = repo / "conf/masks/default.yaml"
+    text = conf.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("kinds: ["))
+    conf.write_text(text.replace(line, line.replace("]", ", toy]", 1), 1).replace(
+        "kind_params:", "kind_params:\n  toy:\n    grow: 3", 1))
+    _sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke"], repo)
+    for when in ("before", "after"):
+        changed = _changed_stages(_sh(["dvc", "status"], repo, timeout=120))
+        assert not {s for s in changed if s.startswith(("train@", "evaluate@"))}, (when, changed)
+        if when == "before":
+            _sh(["dvc", "repro", "pack@toy"], repo, timeout=600)
+
+
+def _changed_stages(status: str) -> set[str]:
+    """The stage names `dvc status` lists (its unindented ``name:`` lines)."""
+    return {ln.strip().rstrip(":") for ln in status.splitlines() if ln.strip() and not ln[0].isspace()
+            and ln.rstrip().endswith(":")}
 
 
 def leaves_of(d) -> list:

@@ -162,7 +162,7 @@ def _untrained_run(cfg, run: str, images: int) -> None:
 
 @pytest.mark.parametrize("run", ["dual_mga", "dual_concat"])
 def test_dual_model_on_colour_images_is_one_line(tmp_path, smoke_cfg, monkeypatch, caplog, run):
-    """Issue 21.3: a 4-channel model given 3-channel images: one line naming the image, exit 2 (was a traceback)."""
+    """A 4-channel model given 3-channel images: one line naming the image, exit 2 (was a traceback)."""
     from omegaconf import OmegaConf
 
     _untrained_run(smoke_cfg, run, images=3)

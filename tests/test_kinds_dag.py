@@ -51,6 +51,6 @@ def test_a_toy_kind_through_the_smoke_dag(tmp_path):
         assert len(list((repo / "data/packed/toy/images" / split).glob("*.png"))) == n_masks
     assert (repo / "data/packed/toy/dataset.yaml").is_file()
     assert any((repo / "data/packed_online/cascade/toy/images/val").glob("*.png"))
-    # the training stages see the new packed set (they depend on every kind)
+    # a run depends on its own packed set only: the new kind is not upstream of train@dual_mga
     dag = subprocess.run(["dvc", "dag", "train@dual_mga"], cwd=repo, capture_output=True, text=True, timeout=120)
-    assert "pack@toy" in dag.stdout
+    assert "pack@dual" in dag.stdout and "pack@toy" not in dag.stdout

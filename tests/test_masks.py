@@ -241,7 +241,7 @@ def all_files(out: Path) -> dict[str, bytes]:
 
 
 def test_rerun_writes_byte_identical_outputs(stage, tmp_path):
-    """Issue 22.3: every file of the DVC output (summary.json included) has the same bytes after a rerun from
+    """Every file of the DVC output (summary.json included) has the same bytes after a rerun from
     scratch and after a resumed rerun; the run's timings go to the record beside the folder."""
     cfg, _, _ = stage
     out = Path(cfg.masks.out_dir)
@@ -260,7 +260,7 @@ def test_rerun_writes_byte_identical_outputs(stage, tmp_path):
 
 
 def test_failed_recompute_leaves_old_outputs(stage, monkeypatch):
-    """Issue 21.4: a recompute of another fingerprint that dies midway leaves the old outputs byte-identical; the
+    """A recompute of another fingerprint that dies midway leaves the old outputs byte-identical; the
     next run resumes the staged recompute and swaps it in whole."""
     cfg, _, _ = stage
     out = Path(cfg.masks.out_dir)
@@ -284,7 +284,7 @@ def test_failed_recompute_leaves_old_outputs(stage, monkeypatch):
 
 
 def test_unwritable_full_or_file_output_is_one_line(stage, tmp_path, monkeypatch, caplog):
-    """Issue 21.3: no permission, a full disk, out_dir naming a file: one line naming the path, exit 2."""
+    """No permission, a full disk, out_dir naming a file: one line naming the path, exit 2."""
     import errno
     import os
 

@@ -298,7 +298,7 @@ def test_stream_and_latency_build_the_same_onnxruntime_session(env):
 
 def test_interrupted_stream_leaves_a_playable_video_and_progress_true_shows_the_bar(env, tmp_path,
                                                                                    monkeypatch) -> None:
-    """Issue 21.7: the video is written beside --out and moved there at close, also when the stream is interrupted
+    """The video is written beside --out and moved there at close, also when the stream is interrupted
     (an .mp4 is unreadable until its index is written); progress=True enables the bar (it behaved like None)."""
     import tqdm as tqdm_mod
 
