@@ -21,17 +21,21 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     budget = _flat(OmegaConf.to_container(composed("experiment=budget"), resolve=True))
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
     assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.out_dir",
-                      "evaluate.metrics_dir", "export.latency_dir",
+                      "train.timing_dir", "evaluate.metrics_dir", "export.latency_dir",
                       "evaluate.online_variants"}  # only the budget's own MGA row
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
     assert budget["train.close_mosaic"] == 3 * demo["train.close_mosaic"]
-    assert {r: v["variant"] for r, v in budget["ablation.runs"].items()} == {
-        "rgb": "rgb", "dual_mga": "dual_mga", "dual_mga_oracle": "dual_mga_oracle"}
+    # the key rows, 3 seeds each, paired to rgb by seed
+    rows = {}
+    for r, v in budget["ablation.runs"].items():
+        rows.setdefault(v["variant"], set()).add(v["seed"])
+    assert rows == {"rgb": {0, 1, 2}, "dual_mga": {0, 1, 2}, "dual_mga_oracle": {0, 1, 2}}
     # no budget folder inside a folder a demo stage reads or writes, nor the other way round (DVC would see a
     # changed dependency: the figures stage reads all of train.out_dir, report all of evaluate.metrics_dir)
-    demo_dirs = [str(demo[k]) for k in ("train.out_dir", "evaluate.metrics_dir", "export.latency_dir")]
-    for key in ("train.out_dir", "evaluate.metrics_dir", "export.latency_dir"):
+    own = ("train.out_dir", "train.timing_dir", "evaluate.metrics_dir", "export.latency_dir")
+    demo_dirs = [str(demo[k]) for k in own]
+    for key in own:
         b = str(budget[key])
         assert all(b != d and not b.startswith(d + "/") and not d.startswith(b + "/") for d in demo_dirs), key
 

@@ -1,6 +1,6 @@
 # @package _global_
 # Budget profile: the demo's data and recipe, the key rows (rgb, dual_mga, dual_mga_oracle) trained for 3x the demo's
-# epochs (so 3x its optimiser steps: same batch, nbs and images per epoch), one seed each. Its own run, metrics and
+# epochs (so 3x its optimiser steps: same batch, nbs and images per epoch), 3 seeds each. Its own run, metrics and
 # report folders, so that it never touches the demo's: composed into its own params file and run stage by stage
 # (README, "The budget runs"), not by `dvc repro`, whose lock file is the demo's.
 defaults:
