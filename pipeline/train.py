@@ -81,6 +81,8 @@ def run_record(cfg: DictConfig, name: str, packed: Path, packed_label: str | Non
     except (KeyError, ValueError) as exc:
         raise ConfigError(f"ablation.variants.{name}: {exc}") from exc
     train = OmegaConf.to_container(cfg.train, resolve=True)
+    assert isinstance(train, dict)
+    train.pop("timing_dir", None)  # where the seconds are recorded does not define the run
     model = OmegaConf.to_container(cfg.model, resolve=True)
     return {
         "version": RECORD_VERSION,
