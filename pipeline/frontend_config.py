@@ -78,7 +78,7 @@ def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) ->
 
 def make_frontend(cfg: DictConfig, mode: str = "offline", stream: str = "", **overrides: Any) -> Any:
     """The ``mode`` front end of ``cfg`` (see :func:`frontend_params`), named ``stream`` for the seed rule."""
-    from pipeline.motion.frontend import build_frontend
+    from pipeline.motion import build_frontend
 
     return build_frontend(frontend_params(cfg, mode, **overrides), mode, stream)
 

@@ -84,7 +84,8 @@ from pipeline.contracts import FrameRow, mask_path
 from pipeline.contracts import mask_stats_path as stats_path
 from pipeline.frontend_config import frontend_params, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json, clean_stale_tmp, ensure_dir, output_error
-from pipeline.motion.frontend import MODES, FrontEndParams, build_frontend
+from pipeline.motion import build_frontend
+from pipeline.motion.frontend import MODES, FrontEndParams
 from pipeline.motion.gmc import HomographyResult, single_thread_opencv
 
 log = logging.getLogger(__name__)

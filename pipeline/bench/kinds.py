@@ -187,7 +187,7 @@ def candidates_registered(cands: Mapping[str, tuple[K.KindFn, dict, str]] = CAND
     added = []
     try:
         for name, (fn, conf, doc) in cands.items():
-            K.REGISTRY[name] = K.MaskKind(name, fn, doc, defaults=conf)
+            K.REGISTRY[name] = K.MaskKind(name, fn, doc, defaults=conf, warm=bool(conf.get("warm")))
             added.append(name)
         yield tuple(added)
     finally:
@@ -248,6 +248,7 @@ class _Timed:
             self._orig[n] = kind
 
             def fn(x: K.KindInputs, c: Mapping[str, Any], _f: K.KindFn = kind.fn, _n: str = n) -> np.ndarray:
+                _ = (x.d_s, x.d_l, x.diff_warm)  # the shared inputs, computed on first use, are not the kind's time
                 t0 = time.perf_counter()
                 out = _f(x, c)
                 self.ms[_n].append(1000.0 * (time.perf_counter() - t0))
@@ -270,7 +271,7 @@ def _kinds_params(cfg: Any, names: tuple[str, ...]) -> K.KindsParams:
 
 def _offline(cfg: Any, kp: K.KindsParams, stream: str) -> Any:
     from pipeline.frontend_config import frontend_params
-    from pipeline.motion.frontend import build_frontend
+    from pipeline.motion import build_frontend
 
     return build_frontend(dataclasses.replace(frontend_params(cfg, "offline"), kinds=kp), "offline", stream)
 
@@ -349,9 +350,9 @@ def run_real_texture(cfg: Any, names: tuple[str, ...], sequences: int, frames: i
                     H = S @ seq.H(t, k) @ np.linalg.inv(S)
                     return small[t - 1 - k], HomographyResult(H / H[2, 2], True, 0, 0, 0.0, "")
 
-                wk = K.warm_interval(lambda k, t=t: t - k >= 1, p.short, p.long)
+                warm = K.warm_pair(pair, p.short, p.long)
                 true = K.kinds_from_pairs(small[t - 1], pair(p.short), pair(p.long), p.mask, kp,
-                                          pair(wk) if wk else None, wk or 0).map(lambda m: upscale_mask(m, (h, w)))
+                                          warm).map(lambda m: upscale_mask(m, (h, w)))
                 targets = [_ibox(*tr.box, (h, w)) for tr in seq.truth[t] if tr.visible
                            and rt.speed_bin(tr.speed) is not None]
                 static = _static((h, w), [tr.box for k in range(p.long + 1) for tr in seq.truth.get(t - k, [])])

@@ -9,8 +9,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pipeline.motion.dual import MaskParams, masks_from_pairs
-from pipeline.motion.frontend import FrontEndParams, build_frontend
+from pipeline.motion import build_frontend
+from pipeline.motion.dual import MaskParams
+from pipeline.motion.frontend import FrontEndParams
+from pipeline.motion.kinds import KindsParams, kinds_from_pairs
 from pipeline.motion.gmc import (
     corner_error,
     detect_features,
@@ -22,6 +24,8 @@ from pipeline.motion.gmc import (
 from pipeline.scoring import box_coverage, box_union
 
 FAST_PX_PER_FRAME = 1.0  # "fast" movers for the recall split: at least 1 px/frame (slower ones barely move in 1 frame)
+
+DUAL = KindsParams(("dual",))  # the paper's fused mask only (pipeline.motion.kinds)
 
 
 def _ibox(box: tuple[float, float, float, float], shape: tuple[int, int]) -> tuple[int, int, int, int]:
@@ -48,7 +52,7 @@ def synthetic_quality(seq: Any, params: MaskParams, short: int = 1, long: int = 
         rs = estimate_homography(feats[t - 1 - short], feats[t - 1], seed=10 * t + 1)
         rl = estimate_homography(feats[t - 1 - long], feats[t - 1], seed=10 * t + 2)
         direct[t] = rl.H
-        m = masks_from_pairs(g[t - 1], (g[t - 1 - short], rs), (g[t - 1 - long], rl), params).dual > 0
+        m = kinds_from_pairs(g[t - 1], (g[t - 1 - short], rs), (g[t - 1 - long], rl), params, DUAL).dual > 0
         # the measures of the mask_quality stage (pipeline.scoring): found = any pixel of the box set
         objs = [o for o in seq.moving[t] if o.box is not None]
         xyxy = np.array([[o.box[0], o.box[1], o.box[0] + o.box[2], o.box[1] + o.box[3]] for o in objs]).reshape(-1, 4)
@@ -101,8 +105,8 @@ def real_frames_fraction(frames: Sequence[np.ndarray], params: MaskParams, short
     for i in range(long, len(g)):
         rs = estimate_homography(feats[i - short], feats[i], seed=i)
         rl = estimate_homography(feats[i - long], feats[i], seed=i + 1000)
-        off.append(float((masks_from_pairs(small[i], (small[i - short], rs), (small[i - long], rl), params).dual
-                          > 0).mean()))
+        m = kinds_from_pairs(small[i], (small[i - short], rs), (small[i - long], rl), params, DUAL).dual
+        off.append(float((m > 0).mean()))
     fe = build_frontend(FrontEndParams(params, short, long, features="orb", max_features=orb_features,
                                        max_side=None), "online")
     on = [float((r.masks.dual > 0).mean()) for r in (fe.push(x) for x in g)][long:]

@@ -49,7 +49,7 @@ from typing import Any, Optional, Sequence
 import cv2
 import numpy as np
 
-from pipeline.motion.dual import masks_from_pairs
+from pipeline.motion.kinds import KindsParams, kinds_from_pairs
 from pipeline.motion.frontend import LONG_MODES
 from pipeline.motion.gmc import HomographyResult, processing_size, resize_to, to_gray
 
@@ -348,7 +348,8 @@ def _true_h_masks(seq: RealTextureSequence, t: int, cfg: Any) -> np.ndarray:
         H = S @ seq.H(t, k) @ np.linalg.inv(S)
         return small[k], HomographyResult(H / H[2, 2], True, 0, 0, 0.0, "")
 
-    return upscale_mask(masks_from_pairs(small[0], pair(p.short), pair(p.long), p.mask).dual, (h, w))
+    return upscale_mask(kinds_from_pairs(small[0], pair(p.short), pair(p.long), p.mask, KindsParams(("dual",))).dual,
+                        (h, w))
 
 
 def run_real_texture(cfg: Any, planes: Sequence[tuple[str, np.ndarray]], vehicles: Sequence[Vehicle],

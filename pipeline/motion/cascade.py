@@ -52,7 +52,7 @@ import cv2
 import numpy as np
 
 from pipeline.motion.frontend import LONG_MODES, FrontEndParams, FrontEndResult, pair_seed
-from pipeline.motion.kinds import kinds_from_pairs
+from pipeline.motion.kinds import kinds_from_pairs, warm_pair
 from pipeline.motion.gmc import (
     Features,
     HomographyResult,
@@ -238,20 +238,17 @@ class OnlineFrontEnd:
         return HomographyResult(H / H[2, 2], True, min(long_res.inliers, mid.inliers),
                                 min(long_res.matches, mid.matches), float("nan"), "")
 
-    def _warm(self) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
-        """Warm-up (no usable t-long pair): the pair of the longest interval short < k < long that this long mode
-        can give (its product, direct match or refined product of k frames), and k."""
+    def _long_pair(self, k: int) -> Optional[tuple[np.ndarray, HomographyResult]]:
+        """(reference grey frame t-k, H_{t,t-k}) as this long mode gives it (product, direct match or refined
+        product of k frames); None where t-k is not in the window. The warm-up's pair of interval k."""
         p = self.params
-        for k in range(p.long - 1, p.short, -1):  # not k = short: its difference is the short one (same H)
-            if self._ref(k) is None:
-                continue
-            if p.long_mode == "refine":
-                ref, res, _ = self._refine(k)
-            else:
-                ref, res = (self._cascade if p.long_mode == "cascade" else self._direct)(k)
-            if ref is not None and res.ok:
-                return (ref, res), k
-        return None, 0
+        if self._ref(k) is None:
+            return None
+        if p.long_mode == "refine":
+            ref, res, _ = self._refine(k)
+        else:
+            ref, res = (self._cascade if p.long_mode == "cascade" else self._direct)(k)
+        return (ref, res) if ref is not None else None
 
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult:
         """Add the next frame (BGR or grey) and return its masks. ``frame_number`` defaults to a counter."""
@@ -295,12 +292,12 @@ class OnlineFrontEnd:
         if h_short.reason == "size_mismatch":
             ref_s = ref_l = None
             res_s = res_l = h_short
-        warm, warm_k = None, 0
-        if p.kinds.warmup == "longest" and (ref_l is None or not res_l.ok) and h_short.reason != "size_mismatch":
-            warm, warm_k = self._warm()
+        warm = None
+        if p.kinds.warms and (ref_l is None or not res_l.ok) and h_short.reason != "size_mismatch":
+            warm = warm_pair(self._long_pair, p.short, p.long)  # the longest interval short < k < long this mode gives
         t5 = time.perf_counter()
         masks = kinds_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
-                                 (ref_l, res_l) if ref_l is not None else None, p.mask, p.kinds, warm, warm_k)
+                                 (ref_l, res_l) if ref_l is not None else None, p.mask, p.kinds, warm)
         if masks.shape != full_shape:
             masks = masks.map(lambda m: upscale_mask(m, full_shape))
         t6 = time.perf_counter()

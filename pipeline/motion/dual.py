@@ -6,7 +6,8 @@
 
 ``Threshold(x, tau)`` is OpenCV's THRESH_BINARY: a pixel is set when x > tau (strictly). Masks are uint8 0/255.
 A missing difference (no frame t-k, or a failed homography) is ``None`` and gives an all-zero mask for that
-interval, hence an all-zero dual mask.
+interval, hence an all-zero dual mask. These are the steps; the kinds ``short``, ``long`` and ``dual`` of
+:mod:`pipeline.motion.kinds` are made of them (every caller computes masks through that registry).
 """
 from __future__ import annotations
 
@@ -15,8 +16,6 @@ from typing import Callable, Iterator, Mapping, Optional, Sequence
 
 import cv2
 import numpy as np
-
-from pipeline.motion.gmc import HomographyResult, compensated_diff
 
 KERNEL_SHAPES = {"ellipse": cv2.MORPH_ELLIPSE, "rect": cv2.MORPH_RECT, "cross": cv2.MORPH_CROSS}
 
@@ -121,39 +120,3 @@ def check_differences(diffs: Sequence[Optional[np.ndarray]], shape: Optional[tup
         if d.dtype != np.uint8 or d.shape != tuple(shape):
             raise ValueError(f"difference maps must be uint8 of shape {tuple(shape)}, got {d.dtype} {d.shape}")
     return tuple(shape)
-
-
-def dual_interval_mask(
-    diff_short: Optional[np.ndarray],
-    diff_long: Optional[np.ndarray],
-    params: MaskParams,
-    shape: Optional[tuple[int, int]] = None,
-) -> MotionMasks:
-    """Algorithm 1, Steps 2-3: short, long and fused (AND then close) masks from the compensated differences.
-
-    ``diff_short``/``diff_long`` are Delta_{t,short} and Delta_{t,long} (uint8, frame t's size) or ``None``
-    where that interval has no usable reference; ``shape`` is needed only when both are ``None``.
-    """
-    shape = check_differences((diff_short, diff_long), shape, "dual_interval_mask")
-    d_s = short_mask(diff_short, params, shape)
-    d_l = long_mask(diff_long, params, shape)
-    if diff_short is None or diff_long is None:
-        return MotionMasks({"short": d_s, "long": d_l, "dual": np.zeros(shape, np.uint8)})
-    return MotionMasks({"short": d_s, "long": d_l, "dual": fused_mask(d_s, d_l, params)})
-
-
-def masks_from_pairs(
-    cur: np.ndarray,
-    short: Optional[tuple[np.ndarray, HomographyResult]],
-    long: Optional[tuple[np.ndarray, HomographyResult]],
-    params: MaskParams,
-) -> MotionMasks:
-    """Algorithm 1 from the homographies: warp each reference (grey frame, its result) into ``cur``'s
-    coordinates, take the compensated difference and fuse. A missing pair or a failed result gives the zero
-    mask of that interval."""
-    def diff(pair: Optional[tuple[np.ndarray, HomographyResult]]) -> Optional[np.ndarray]:
-        if pair is None or not pair[1].ok:
-            return None
-        return compensated_diff(cur, pair[0], pair[1].H)
-
-    return dual_interval_mask(diff(short), diff(long), params, cur.shape)

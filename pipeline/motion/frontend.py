@@ -1,7 +1,8 @@
-"""What the two motion front ends share: their parameters, their per-frame result, the seed rule, the factory.
+"""What the two motion front ends share: their parameters, their per-frame result and the seed rule.
 
 Both front ends (:class:`pipeline.motion.offline.OfflineFrontEnd`, the paper's training masks, and
-:class:`pipeline.motion.cascade.OnlineFrontEnd`, what runs on the drone) have the same shape::
+:class:`pipeline.motion.cascade.OnlineFrontEnd`, what runs on the drone) import this module and have the same shape
+(:func:`pipeline.motion.build_frontend` makes one; this module imports neither)::
 
     fe = build_frontend(params, "offline" | "online", stream="val/uav0000086_00000_v")
     fe.reset(stream)                       # a new sequence (or a cut)
@@ -113,15 +114,3 @@ class FrontEnd(Protocol):
 
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult: ...
 
-
-def build_frontend(params: FrontEndParams, mode: str = "offline", stream: str = "") -> FrontEnd:
-    """The offline (independent matching per interval) or online (one match per frame, cascade) front end."""
-    if mode == "offline":
-        from pipeline.motion.offline import OfflineFrontEnd
-
-        return OfflineFrontEnd(params, stream)
-    if mode == "online":
-        from pipeline.motion.cascade import OnlineFrontEnd
-
-        return OnlineFrontEnd(params, stream)
-    raise ValueError(f"front-end mode {mode!r} is not one of {MODES}")

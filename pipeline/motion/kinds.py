@@ -26,12 +26,19 @@ Warm-up (``masks.warmup``): a frame without a t-long reference (frames 2..long o
 reset) has no Delta_l; Algorithm 1 gives it a zero long and dual mask, and the paper's kinds keep that. With
 ``warmup: longest`` the front ends also compute ``diff_warm`` = Delta_{t,t-k} for the longest short < k < long that
 has a reference (frames 3..long: t-2..t-4; not k = short, whose difference is the short one with the same homography
-error, so an AND of the two lights up misregistered edges); kinds beyond the paper's may use it in place of Delta_l.
+error, so an AND of the two lights up misregistered edges); kinds beyond the paper's may use it in place of Delta_l,
+and say so with ``MaskKind(..., warm=True)``. The front ends look for that pair (:func:`warm_pair`) only when a kind
+they compute reads it (:attr:`KindsParams.warms`).
+
+Only what is read is computed: a front end computes the kinds of its :class:`KindsParams` (a model's one kind, or
+``masks.kinds``), and :class:`KindInputs` computes each difference and binarised mask on first use, so a kind that
+reads Delta_s only never warps t-long. The masks of a kind do not depend on which other kinds are computed beside it.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Optional
+from functools import cached_property
+from typing import Any, Callable, Mapping, Optional, Union
 
 import cv2
 import numpy as np
@@ -42,23 +49,47 @@ from pipeline.motion.gmc import HomographyResult, compensated_diff
 WARMUP_MODES = ("none", "longest")  # masks.warmup
 
 
-@dataclass(frozen=True, eq=False)
+Lazy = Union[None, np.ndarray, Callable[[], Optional[np.ndarray]]]
+"""A difference map, None (no such reference) or a function computing one (called at most once, on first use)."""
+
+
 class KindInputs:
     """What every kind of one frame is computed from (uint8 arrays of ``shape``, at processing resolution).
 
     ``diff_short`` / ``diff_long``: Delta_{t,short} and Delta_{t,long}, None without that reference (or a failed
-    homography). ``diff_warm``: only with ``masks.warmup: longest`` and no Delta_l: Delta_{t,t-warm_k} for the
-    longest interval ``warm_k`` < long that has a reference (else None). ``d_s`` / ``d_l``: Algorithm 1's binarised
-    short and long masks (zero without their difference)."""
+    homography). ``diff_warm``: only with ``masks.warmup: longest``, a kind that reads it and no Delta_l:
+    Delta_{t,t-k} for the longest interval k < long that has a reference (else None). ``d_s`` / ``d_l``: Algorithm
+    1's binarised short and long masks (zero without their difference). Each is computed on first use."""
 
-    shape: tuple[int, int]
-    params: MaskParams
-    diff_short: Optional[np.ndarray]
-    diff_long: Optional[np.ndarray]
-    d_s: np.ndarray
-    d_l: np.ndarray
-    diff_warm: Optional[np.ndarray] = None
-    warm_k: int = 0
+    def __init__(self, shape: tuple[int, int], params: MaskParams, diff_short: Lazy, diff_long: Lazy,
+                 diff_warm: Lazy = None) -> None:
+        self.shape = tuple(shape)
+        self.params = params
+        self._lazy = {"diff_short": diff_short, "diff_long": diff_long, "diff_warm": diff_warm}
+
+    def _get(self, name: str) -> Optional[np.ndarray]:
+        v = self._lazy[name]
+        return v() if callable(v) else v
+
+    @cached_property
+    def diff_short(self) -> Optional[np.ndarray]:
+        return self._get("diff_short")
+
+    @cached_property
+    def diff_long(self) -> Optional[np.ndarray]:
+        return self._get("diff_long")
+
+    @cached_property
+    def diff_warm(self) -> Optional[np.ndarray]:
+        return self._get("diff_warm")
+
+    @cached_property
+    def d_s(self) -> np.ndarray:
+        return short_mask(self.diff_short, self.params, self.shape)
+
+    @cached_property
+    def d_l(self) -> np.ndarray:
+        return long_mask(self.diff_long, self.params, self.shape)
 
     def zeros(self) -> np.ndarray:
         return np.zeros(self.shape, np.uint8)
@@ -70,7 +101,8 @@ KindFn = Callable[[KindInputs, Mapping[str, Any]], np.ndarray]
 @dataclass(frozen=True)
 class MaskKind:
     """One registered kind: ``fn(inputs, its config) -> uint8 0/255 mask``; ``defaults`` are its config keys
-    (``masks.kind_params.<name>.*``); ``paper``: one of Algorithm 1's three (kept exactly as the paper's)."""
+    (``masks.kind_params.<name>.*``); ``paper``: one of Algorithm 1's three (kept exactly as the paper's);
+    ``warm``: it reads ``diff_warm`` (the warm-up pair is looked for only for such a kind)."""
 
     name: str
     fn: KindFn
@@ -78,6 +110,7 @@ class MaskKind:
     defaults: Mapping[str, Any] = field(default_factory=dict)
     paper: bool = False
     version: int = 1
+    warm: bool = False
 
 
 REGISTRY: dict[str, MaskKind] = {}
@@ -141,7 +174,7 @@ def _dual_hull(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
 
 
 register(MaskKind("dual_hull", _dual_hull, "Close(D_s AND D_l) with a wider kernel, each part filled to its convex "
-                  "hull; warm-up from the longest interval", defaults={"close_ksize": 11}))
+                  "hull; warm-up from the longest interval", defaults={"close_ksize": 11}, warm=True))
 
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
@@ -159,9 +192,13 @@ class KindsParams:
     warmup: str = "none"
 
     def __post_init__(self) -> None:
+        if not self.names:
+            raise ValueError("no mask kind to compute: name at least one")
         unknown = [k for k in self.names if k not in REGISTRY]
         if unknown:
             raise ValueError(f"mask kinds {unknown} are not registered (pipeline/motion/kinds.py: {list(KINDS)})")
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"mask kinds {list(self.names)}: each kind once")
         if self.warmup not in WARMUP_MODES:
             raise ValueError(f"warmup {self.warmup!r} is not one of {WARMUP_MODES}")
         for name, conf in self.params.items():
@@ -179,27 +216,43 @@ class KindsParams:
         """Kind -> code version (the masks' fingerprint)."""
         return {k: REGISTRY[k].version for k in self.names}
 
+    def only(self, names: tuple[str, ...]) -> "KindsParams":
+        """The same parameters and warm-up rule for the kinds ``names`` only (e.g. the one a model reads)."""
+        return KindsParams(tuple(names), self.params, self.warmup)
 
-def compute_kinds(diff_short: Optional[np.ndarray], diff_long: Optional[np.ndarray], params: MaskParams,
-                  kinds: KindsParams, shape: Optional[tuple[int, int]] = None, diff_warm: Optional[np.ndarray] = None,
-                  warm_k: int = 0) -> MotionMasks:
-    """Every kind of ``kinds`` for one frame from its compensated differences (``None`` = no such reference)."""
-    shape = check_differences((diff_short, diff_long, diff_warm), shape, "compute_kinds")
-    x = KindInputs(tuple(shape), params, diff_short, diff_long, short_mask(diff_short, params, shape),
-                   long_mask(diff_long, params, shape),
-                   diff_warm if (kinds.warmup == "longest" and diff_long is None) else None, int(warm_k))
+    @property
+    def warms(self) -> bool:
+        """Whether the front end looks for the warm-up pair: ``warmup: longest`` and a kind here that reads it."""
+        return self.warmup == "longest" and any(REGISTRY[k].warm for k in self.names)
+
+
+def _compute(x: KindInputs, kinds: KindsParams) -> MotionMasks:
     return MotionMasks({k: REGISTRY[k].fn(x, kinds.config(k)) for k in kinds.names})
 
 
-def warm_interval(available: Callable[[int], bool], short: int, long: int) -> Optional[int]:
-    """The longest interval k (short < k < long) whose reference exists, or None."""
-    for k in range(long - 1, short, -1):
-        if available(k):
-            return k
-    return None
+def compute_kinds(diff_short: Optional[np.ndarray], diff_long: Optional[np.ndarray], params: MaskParams,
+                  kinds: KindsParams, shape: Optional[tuple[int, int]] = None,
+                  diff_warm: Optional[np.ndarray] = None) -> MotionMasks:
+    """Every kind of ``kinds`` for one frame from its compensated differences (``None`` = no such reference);
+    ``diff_warm`` is read only where :attr:`KindsParams.warms` and there is no ``diff_long``."""
+    shape = check_differences((diff_short, diff_long, diff_warm), shape, "compute_kinds")
+    warm = diff_warm if (kinds.warms and diff_long is None) else None
+    return _compute(KindInputs(shape, params, diff_short, diff_long, warm), kinds)
 
 
 Pair = Optional[tuple[np.ndarray, HomographyResult]]  # (reference grey frame, its H onto the current frame)
+
+
+def warm_pair(pair_of: Callable[[int], Pair], short: int, long: int) -> Pair:
+    """The warm-up pair: the first usable ``pair_of(k)`` (not None, its H ok) for k = long-1 down to short+1.
+
+    Not k = short: its difference is the short one with the same homography error, so an AND of the two lights up
+    misregistered edges. ``pair_of`` is the front end's own way to get H(t, t-k) (None where t-k is not there)."""
+    for k in range(long - 1, short, -1):
+        pair = pair_of(k)
+        if pair is not None and pair[1].ok:
+            return pair
+    return None
 
 
 def _diff(cur: np.ndarray, pair: Pair) -> Optional[np.ndarray]:
@@ -209,11 +262,12 @@ def _diff(cur: np.ndarray, pair: Pair) -> Optional[np.ndarray]:
 
 
 def kinds_from_pairs(cur: np.ndarray, short: Pair, long: Pair, params: MaskParams, kinds: KindsParams,
-                     warm: Pair = None, warm_k: int = 0) -> MotionMasks:
-    """Every kind from the homographies (:func:`pipeline.motion.dual.masks_from_pairs` for all kinds): each
-    reference warped onto ``cur``, differenced, then :func:`compute_kinds`. A missing pair or failed result is a
-    missing difference; ``warm`` (the longest interval ``warm_k`` < long with a reference) is used only when
-    ``long`` gives none and ``kinds.warmup`` is ``longest``."""
-    d_l = _diff(cur, long)
-    d_w = _diff(cur, warm) if d_l is None and kinds.warmup == "longest" else None
-    return compute_kinds(_diff(cur, short), d_l, params, kinds, cur.shape, d_w, warm_k)
+                     warm: Pair = None) -> MotionMasks:
+    """Every kind of ``kinds`` from the homographies: each reference warped onto ``cur`` and differenced (on first
+    use: only the differences the kinds read), then each kind's function. A missing pair or failed result is a
+    missing difference; ``warm`` (:func:`warm_pair`) is used only when ``long`` gives none and
+    :attr:`KindsParams.warms`."""
+    long_ok = long is not None and long[1].ok
+    x = KindInputs(cur.shape, params, lambda: _diff(cur, short), lambda: _diff(cur, long),
+                   (lambda: _diff(cur, warm)) if (kinds.warms and not long_ok) else None)
+    return _compute(x, kinds)

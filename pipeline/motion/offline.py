@@ -17,7 +17,7 @@ from typing import Optional
 import numpy as np
 
 from pipeline.motion.frontend import FrontEndParams, FrontEndResult, pair_seed
-from pipeline.motion.kinds import kinds_from_pairs
+from pipeline.motion.kinds import kinds_from_pairs, warm_pair
 from pipeline.motion.gmc import (
     Features,
     HomographyResult,
@@ -69,19 +69,19 @@ class OfflineFrontEnd:
         """Keep the features of a reference frame (no masks)."""
         self._kept[int(frame_number)] = self._prepare(frame)
 
-    def _warm(self, t: int, cur: _Kept) -> tuple[Optional[tuple[np.ndarray, HomographyResult]], int]:
-        """Warm-up (no usable t-long pair): the pair of the longest interval short < k < long whose reference is
-        kept and whose homography succeeds (matched independently, seeded like any pair), and k."""
+    def _pair(self, t: int, cur: _Kept, k: int) -> tuple[Optional[tuple[np.ndarray, HomographyResult]],
+                                                          HomographyResult]:
+        """(reference grey frame, H_{t,t-k}) of the pair (t, t-k), matched independently and seeded by the pair's
+        rule, and the H result; the pair is None where t-k is not kept or has another size."""
         p = self.params
-        for k in range(p.long - 1, p.short, -1):  # not k = short: its difference is the short one (same H)
-            ref = self._kept.get(t - k)
-            if ref is None or ref.full_shape != cur.full_shape:
-                continue
-            res = estimate_homography(ref.feats, cur.feats, p.ratio, p.reproj, p.min_inliers,
-                                      seed=pair_seed(p.seed, self.stream, t, k))
-            if res.ok:
-                return (ref.gray, res), k
-        return None, 0
+        ref = self._kept.get(t - k)
+        if ref is None:
+            return None, failed("missing_reference")
+        if ref.full_shape != cur.full_shape:
+            return None, failed("size_mismatch")
+        res = estimate_homography(ref.feats, cur.feats, p.ratio, p.reproj, p.min_inliers,
+                                  seed=pair_seed(p.seed, self.stream, t, k))
+        return (ref.gray, res), res
 
     def push(self, frame: np.ndarray, frame_number: Optional[int] = None) -> FrontEndResult:
         """Masks of the next frame (BGR or grey); ``frame_number`` defaults to a counter."""
@@ -92,25 +92,12 @@ class OfflineFrontEnd:
         cur = self._kept.get(t) or self._prepare(frame)
         self._kept[t] = cur
         t1 = time.perf_counter()
-        pairs: list[Optional[tuple[np.ndarray, HomographyResult]]] = []
-        results: list[HomographyResult] = []
-        for k in p.intervals:
-            ref = self._kept.get(t - k)
-            if ref is None:
-                res, pair = failed("missing_reference"), None
-            elif ref.full_shape != cur.full_shape:
-                res, pair = failed("size_mismatch"), None
-            else:
-                res = estimate_homography(ref.feats, cur.feats, p.ratio, p.reproj, p.min_inliers,
-                                          seed=pair_seed(p.seed, self.stream, t, k))
-                pair = (ref.gray, res)
-            pairs.append(pair)
-            results.append(res)
-        warm, warm_k = None, 0
-        if p.kinds.warmup == "longest" and (pairs[1] is None or not results[1].ok):
-            warm, warm_k = self._warm(t, cur)
+        (short, res_s), (long, res_l) = (self._pair(t, cur, k) for k in p.intervals)
+        warm = None
+        if p.kinds.warms and not res_l.ok:  # warm-up: the longest interval short < k < long whose pair succeeds
+            warm = warm_pair(lambda k: self._pair(t, cur, k)[0], p.short, p.long)
         t2 = time.perf_counter()
-        masks = kinds_from_pairs(cur.gray, pairs[0], pairs[1], p.mask, p.kinds, warm, warm_k)
+        masks = kinds_from_pairs(cur.gray, short, long, p.mask, p.kinds, warm)
         if masks.shape != cur.full_shape:
             masks = masks.map(lambda m: upscale_mask(m, cur.full_shape))
         for old in [n for n in self._kept if n < t - p.long]:  # frames are pushed in order: never needed again
@@ -119,4 +106,4 @@ class OfflineFrontEnd:
         ms = lambda a, b: 1000.0 * (b - a)  # noqa: E731
         timings = {"detect_ms": ms(t0, t1), "match_ms": ms(t1, t2), "diff_mask_ms": ms(t2, t3),
                    "total_ms": ms(t0, t3)}
-        return FrontEndResult(masks, results[0], results[1], cur.gray.shape, timings)
+        return FrontEndResult(masks, res_s, res_l, cur.gray.shape, timings)

@@ -17,7 +17,8 @@ from pipeline.motion import (
     corner_error,
     detect_features,
     estimate_homography,
-    masks_from_pairs,
+    KindsParams,
+    kinds_from_pairs,
     single_thread_opencv,
     to_gray,
 )
@@ -77,5 +78,5 @@ def test_real_frames_online_matches_offline_geometry():
     direct = estimate_homography(detect_features(small[0], "sift", 4000), detect_features(small[5], "sift", 4000))
     assert res.long.ok and direct.ok
     assert np.median(corner_error(res.long.H, direct.H, small[0].shape)) < 3.0
-    m = masks_from_pairs(small[5], (small[4], res.short), (small[0], direct), MaskParams())
+    m = kinds_from_pairs(small[5], (small[4], res.short), (small[0], direct), MaskParams(), KindsParams(("dual",)))
     assert m.dual.mean() / 255 < 0.01

@@ -15,7 +15,8 @@ from pipeline.motion import (
     corner_error,
     detect_features,
     estimate_homography,
-    masks_from_pairs,
+    KindsParams,
+    kinds_from_pairs,
     pair_seed,
     single_thread_opencv,
 )
@@ -176,7 +177,8 @@ def test_cascade_equals_product_and_matches_offline_masks(seq):
     drift = np.median(corner_error(res[5].long.H, direct.H, SHAPE))
     assert drift < 1.0, drift
     # same masks as offline, up to the homography difference: nearly identical
-    off = masks_from_pairs(seq.frames[5], (seq.frames[4], res[5].short), (seq.frames[0], direct), MaskParams())
+    off = kinds_from_pairs(seq.frames[5], (seq.frames[4], res[5].short), (seq.frames[0], direct), MaskParams(),
+                           KindsParams(("dual",)))
     inter = np.count_nonzero(off.dual & res[5].masks.dual)
     union = np.count_nonzero(off.dual | res[5].masks.dual)
     assert union and inter / union > 0.8

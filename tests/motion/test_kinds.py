@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.motion import FrontEndParams, LONG_MODES, MaskParams, build_frontend, dual_interval_mask
+from pipeline.motion import FrontEndParams, LONG_MODES, MaskParams, build_frontend
 from pipeline.motion import kinds as K
 from pipeline.motion.gmc import HomographyResult
 from fixtures.texture import texture_sequence
@@ -31,18 +31,43 @@ def test_registry_shape():
         K.register(K.MaskKind("dual", lambda x, c: x.d_s, "again"))
 
 
-def test_paper_kinds_are_algorithm_1_exactly():
+def test_a_kind_does_not_depend_on_the_kinds_beside_it():
+    """Each kind computed alone equals the same kind computed with every other kind (only what is read is
+    computed: the inputs are computed on first use, never altered)."""
     ds, dl = _diffs()
-    kp = K.KindsParams()
-    for a, b in ((ds, dl), (ds, None), (None, dl)):
-        ref = dual_interval_mask(a, b, P, SHAPE)
-        got = K.compute_kinds(a, b, P, kp, SHAPE)
-        assert list(got) == list(K.KINDS)
-        for k in K.PAPER_KINDS:
-            assert np.array_equal(got[k], ref[k]), k
+    for warmup in K.WARMUP_MODES:
+        for a, b, w in ((ds, dl, None), (ds, None, dl), (None, dl, None), (ds, None, None)):
+            every = K.compute_kinds(a, b, P, K.KindsParams(warmup=warmup), SHAPE, diff_warm=w)
+            assert list(every) == list(K.KINDS)
+            for k in K.KINDS:
+                alone = K.compute_kinds(a, b, P, K.KindsParams((k,), warmup=warmup), SHAPE, diff_warm=w)
+                assert list(alone) == [k] and np.array_equal(alone[k], every[k]), (warmup, k)
     # the warm-up difference never reaches the paper's kinds
-    warm = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl, warm_k=4)
-    assert not warm.dual.any() and not warm.long.any() and np.array_equal(warm.short, dual_interval_mask(ds, None, P).short)
+    warm = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl)
+    cold = K.compute_kinds(ds, None, P, K.KindsParams(K.PAPER_KINDS, warmup="none"), SHAPE)
+    assert not warm.dual.any() and not warm.long.any()
+    assert all(np.array_equal(warm[k], cold[k]) for k in K.PAPER_KINDS)
+
+
+def test_inputs_are_computed_on_first_use_only():
+    """A kind that reads Delta_s only never computes Delta_l (a front end computing one kind does its work only)."""
+    calls = []
+
+    def diff(name, d):
+        return lambda: calls.append(name) or d
+
+    ds, dl = _diffs()
+    cur, ref = np.full(SHAPE, 200, np.uint8), np.zeros(SHAPE, np.uint8)
+    x = K.KindInputs(SHAPE, P, diff("short", ds), diff("long", dl), diff("warm", dl))
+    assert np.array_equal(K.REGISTRY["short"].fn(x, {}), K.compute_kinds(ds, None, P, K.KindsParams(("short",))).short)
+    assert calls == ["short"]
+    x.d_s, x.d_l, x.diff_long
+    assert calls == ["short", "long"]  # each once
+    ok = HomographyResult(np.eye(3), True, 50, 60, 0.1, "")
+    assert K.KindsParams(("dual",), warmup="longest").warms is False  # no kind here reads the warm-up
+    assert K.KindsParams(warmup="longest").warms and not K.KindsParams(warmup="none").warms
+    m = K.kinds_from_pairs(cur, (ref, ok), None, P, K.KindsParams(("short",)))
+    assert list(m) == ["short"] and m.short.all()
 
 
 def test_every_kind_is_a_binary_mask_and_zero_without_references():
@@ -73,10 +98,19 @@ def test_fused_kind_fills_a_slow_movers_outline():
 
 def test_warmup_rule():
     ds, dl = _diffs(2)
-    assert K.warm_interval(lambda k: k <= 3, 1, 5) == 3 and K.warm_interval(lambda k: k <= 1, 1, 5) is None
-    assert K.warm_interval(lambda k: False, 1, 5) is None
-    off = K.compute_kinds(ds, None, P, K.KindsParams(warmup="none"), SHAPE, diff_warm=dl, warm_k=3)
-    on = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl, warm_k=3)
+    ok = HomographyResult(np.eye(3), True, 50, 60, 0.1, "")
+    bad = HomographyResult(np.eye(3), False, 0, 0, float("nan"), "too_few_inliers")
+    ref = np.zeros(SHAPE, np.uint8)
+    tried = []
+
+    def pair_of(k):  # t-4 is not there, t-3 fails, t-2 succeeds
+        tried.append(k)
+        return None if k == 4 else (ref, bad if k == 3 else ok)
+
+    assert K.warm_pair(pair_of, 1, 5)[1] is ok and tried == [4, 3, 2]  # longest first, never k = short
+    assert K.warm_pair(lambda k: None, 1, 5) is None and K.warm_pair(lambda k: (ref, ok), 1, 2) is None
+    off = K.compute_kinds(ds, None, P, K.KindsParams(warmup="none"), SHAPE, diff_warm=dl)
+    on = K.compute_kinds(ds, None, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=dl)
     assert not off.dual_hull.any() and on.dual_hull.any() and not on.dual.any()
     # with t-long there, the warm-up difference is not used at all
     a = K.compute_kinds(ds, dl, P, K.KindsParams(warmup="longest"), SHAPE, diff_warm=np.zeros(SHAPE, np.uint8))
@@ -89,6 +123,11 @@ def test_kinds_params_validated():
         K.KindsParams(names=("short", "triple"))
     with pytest.raises(ValueError, match="warmup"):
         K.KindsParams(warmup="always")
+    with pytest.raises(ValueError, match="at least one"):
+        K.KindsParams(names=())
+    with pytest.raises(ValueError, match="each kind once"):
+        K.KindsParams(names=("dual", "dual"))
+    assert K.KindsParams(("dual_hull", "short")).names == ("dual_hull", "short")  # any subset, in any order
     with pytest.raises(ValueError, match="unknown keys"):
         K.KindsParams(params={"dual_hull": {"nope": 1}})
     assert K.KindsParams(params={"dual_hull": {"close_ksize": 9}}).config("dual_hull")["close_ksize"] == 9
@@ -100,7 +139,7 @@ def test_kinds_from_pairs_missing_and_failed():
     ok = HomographyResult(np.eye(3), True, 50, 60, 0.1, "")
     bad = HomographyResult(np.eye(3), False, 0, 0, float("nan"), "too_few_inliers")
     kp = K.KindsParams(warmup="longest")
-    m = K.kinds_from_pairs(cur, (ref, ok), (ref, bad), P, kp, warm=(ref, ok), warm_k=3)
+    m = K.kinds_from_pairs(cur, (ref, ok), (ref, bad), P, kp, warm=(ref, ok))
     assert m.short.all() and not m.long.any() and not m.dual.any() and m.dual_hull.all()
     m = K.kinds_from_pairs(cur, (ref, ok), None, P, kp)
     assert not m.dual_hull.any()
