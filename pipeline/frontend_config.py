@@ -9,14 +9,18 @@ so offline and online masks are computed from the same Algorithm 1 parameters an
 - online: ``masks.online.features`` / ``max_features`` / ``orb_levels`` / ``window`` / ``long_mode`` /
   ``refine_radius_px`` / ``refine_reproj_px`` (ORB, one detection per frame; H(t, t-long) by cascade, direct match
   or refined cascade: :mod:`pipeline.motion.cascade`).
+
+Which mask kinds a front end computes: ``masks.kinds`` (any non-empty subset of the registry) for the stages that
+write them, the one kind a loaded model reads for the stream, tracking and latency (``kinds=``), and
+:func:`online_kinds` for the online front end's val sets. Nothing else is computed.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional, Sequence
 
 from omegaconf import DictConfig
 
-from pipeline.config import ConfigError
+from pipeline.config import ConfigError, run_spec
 
 
 def mask_params(cfg: DictConfig) -> Any:
@@ -32,29 +36,46 @@ def mask_params(cfg: DictConfig) -> Any:
         raise ConfigError(f"masks: {exc}") from exc
 
 
-def kinds_params(cfg: DictConfig) -> Any:
-    """The mask kinds to compute (``masks.kinds``, which must list every registered kind of
-    :mod:`pipeline.motion.kinds`, in its order), their ``masks.kind_params`` and ``masks.warmup``, as a
-    KindsParams."""
+def kinds_params(cfg: DictConfig, kinds: Optional[Sequence[str]] = None) -> Any:
+    """The mask kinds to compute, their ``masks.kind_params`` and ``masks.warmup``, as a KindsParams.
+
+    ``kinds``: the kinds this front end computes, any registered ones (a stream's model reads one, which need not be
+    in ``masks.kinds``: that list is what the DAG computes; none for a colour-only model's tracker); default
+    ``masks.kinds``, any non-empty subset of the registry of :mod:`pipeline.motion.kinds`, each kind once."""
     from omegaconf import OmegaConf
 
-    from pipeline.motion.kinds import KINDS, KindsParams
+    from pipeline.motion.kinds import KindsParams
 
     m = cfg.masks
-    names = tuple(str(k) for k in m.kinds)
-    if names != KINDS:
-        raise ConfigError(f"masks.kinds: {list(names)} is not the registry's {list(KINDS)} "
-                          "(pipeline/motion/kinds.py); list every registered kind, in its order, in conf/masks")
+    names = tuple(str(k) for k in (m.kinds if kinds is None else kinds))
+    where = "masks.kinds" if kinds is None else "the kinds to compute"
+    if kinds is None and not names:
+        raise ConfigError("masks.kinds: empty; list at least one kind of the registry (pipeline/motion/kinds.py)")
     params = OmegaConf.to_container(m.kind_params, resolve=True) if m.kind_params is not None else {}
     try:
         return KindsParams(names, {str(k): dict(v or {}) for k, v in params.items()}, str(m.warmup))
     except ValueError as exc:
-        raise ConfigError(f"masks: {exc}") from exc
+        raise ConfigError(f"masks: {where} {list(names)}: {exc}") from exc
 
 
-def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) -> Any:
-    """FrontEndParams of ``mode`` from ``seed`` and ``masks.*``; ``overrides`` replace single fields
-    (e.g. ``features="sift"`` for the online loop with SIFT). Bad values are a ConfigError naming the key."""
+def online_kinds(cfg: DictConfig) -> tuple[str, ...]:
+    """The kinds the online front end's val sets are made of: those the runs of ``evaluate.online_variants`` read
+    (their variants' ``mask``), in the order of ``masks.kinds``. A run whose mask is not there is a ConfigError."""
+    listed = tuple(str(k) for k in cfg.masks.kinds)
+    read = {str(run_spec(cfg, str(name)).variant.mask): str(name) for name in cfg.evaluate.online_variants}
+    missing = {k: run for k, run in read.items() if k not in listed}
+    if missing:
+        k, run = next(iter(missing.items()))
+        raise ConfigError(f"evaluate.online_variants: run {run!r} reads {k!r} masks, which are not in masks.kinds "
+                          f"{list(listed)}")
+    return tuple(k for k in listed if k in read)
+
+
+def frontend_params(cfg: DictConfig, mode: str = "offline", kinds: Optional[Sequence[str]] = None,
+                    **overrides: Any) -> Any:
+    """FrontEndParams of ``mode`` from ``seed`` and ``masks.*``, computing ``kinds`` (default ``masks.kinds``; see
+    :func:`kinds_params`); ``overrides`` replace single fields (e.g. ``features="sift"`` for the online loop with
+    SIFT). Bad values are a ConfigError naming the key."""
     from pipeline.motion.frontend import MODES, FrontEndParams
 
     if mode not in MODES:
@@ -62,7 +83,7 @@ def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) ->
     m = cfg.masks
     common = dict(mask=mask_params(cfg), short=int(m.intervals.short), long=int(m.intervals.long),
                   ratio=float(m.ratio), reproj=float(m.ransac_reproj_px), min_inliers=int(m.min_inliers),
-                  max_side=int(m.max_side or 0) or None, seed=int(cfg.seed), kinds=kinds_params(cfg))
+                  max_side=int(m.max_side or 0) or None, seed=int(cfg.seed), kinds=kinds_params(cfg, kinds))
     if mode == "offline":
         specific = dict(features=str(m.features), max_features=int(m.max_features))
     else:
@@ -76,11 +97,13 @@ def frontend_params(cfg: DictConfig, mode: str = "offline", **overrides: Any) ->
         raise ConfigError(f"masks ({mode} front end): {exc}") from exc
 
 
-def make_frontend(cfg: DictConfig, mode: str = "offline", stream: str = "", **overrides: Any) -> Any:
-    """The ``mode`` front end of ``cfg`` (see :func:`frontend_params`), named ``stream`` for the seed rule."""
+def make_frontend(cfg: DictConfig, mode: str = "offline", stream: str = "", kinds: Optional[Sequence[str]] = None,
+                  **overrides: Any) -> Any:
+    """The ``mode`` front end of ``cfg`` computing ``kinds`` (see :func:`frontend_params`; a served model's one kind:
+    nothing else is computed), named ``stream`` for the seed rule."""
     from pipeline.motion import build_frontend
 
-    return build_frontend(frontend_params(cfg, mode, **overrides), mode, stream)
+    return build_frontend(frontend_params(cfg, mode, kinds, **overrides), mode, stream)
 
 
 def stream_id(split: str, sequence: str) -> str:

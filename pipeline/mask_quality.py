@@ -4,8 +4,9 @@
 
 The detection table says whether a mask helped; this one says what the mask was. For every offline mask kind
 (:func:`pipeline.contracts.pack_kinds`: every kind of ``masks.kinds``, and the oracle as a sanity row) on every
-split of ``data.splits``, and for the online front end's masks of every kind in each long mode of
-``evaluate.online_modes`` (val; named ``online_<mode>_<kind>``), it reads the mask MGA reads, the 4th channel of the
+split of ``data.splits``, and for the online front end's masks in each long mode of ``evaluate.online_modes`` (val;
+named ``online_<mode>_<kind>``; the kinds stage online_masks computes, those ``evaluate.online_variants`` read), it
+reads the mask MGA reads, the 4th channel of the
 packed PNG (``<data.packed_dir>/<kind>/images/<split>/``, ``<data.packed_dir>_online/<mode>/<kind>/images/val/``,
 long side ``train.imgsz``; a pixel is set when it is >= 128, i.e. more than half covered by set frame pixels after
 pack's ``INTER_AREA`` resize), the ground-truth boxes (``tracks.csv``, scaled to the packed size), their motion state
@@ -229,7 +230,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 contracts.packed_dir(root, kind), split, truth, cover, edges, f"run `dvc repro {stage}`")
         if split == ONLINE_SPLIT:
             for mode in [str(m) for m in ev.online_modes]:
-                for kind in contracts.mask_kinds(cfg):
+                # the kinds online_masks wrote (the ones evaluate.online_variants read: frontend_config.online_kinds);
+                # each mode's folder is that stage's output, replaced whole, so no other kind is there
+                for kind in [k for k in contracts.mask_kinds(cfg) if contracts.online_packed(root, mode, k).is_dir()]:
                     doc["kinds"].setdefault(online_name(mode, kind), {})[split] = kind_quality(
                         contracts.online_packed(root, mode, kind), split, truth, cover, edges,
                         f"run `dvc repro online_masks@{mode}`")

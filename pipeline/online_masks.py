@@ -10,8 +10,9 @@ frame numbers: a gap breaks the chain as it would online), once per long-interva
 ``evaluate.online_modes``, and packs each sampled frame (the frames pack packs: ``data.sample_every``) with
 :func:`pipeline.contracts.pack_arrays` exactly as pack does (same colour bytes, the online mask in channel 4).
 
-Output, per mode and per mask kind of the registry (``masks.kinds``: the front end computes every kind in every
-mode): ``<data.packed_dir>_online/<mode>/<kind>/`` (:func:`pipeline.contracts.online_packed`) with
+Output, per mode and per mask kind that the runs of ``evaluate.online_variants`` read
+(:func:`pipeline.frontend_config.online_kinds`: the front end computes those kinds only, nothing else):
+``<data.packed_dir>_online/<mode>/<kind>/`` (:func:`pipeline.contracts.online_packed`) with
 ``images/val/*.png``, ``labels/val/*.txt``, ``dataset.yaml`` and ``online_stats.json``: ``{"mode", "kind",
 "frames" (packed: the sampled val frames), "frames_replayed" (every val frame), "mask_iou" (mean IoU of the online
 and offline masks of that kind over the packed frames where either is set), "short_failures", "long_failures"}``
@@ -37,7 +38,7 @@ from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.frontend_config import make_frontend, stream_id
+from pipeline.frontend_config import make_frontend, online_kinds, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json
 
 log = logging.getLogger("pipeline.online_masks")
@@ -49,12 +50,12 @@ NOT_A_FAILURE = ("missing_reference",)  # the start of a chain is not a failure
 
 def replay(cfg: DictConfig, mode: str, tmp: Path) -> tuple[dict[str, Any], dict[str, float]]:
     """Replay the online front end of long-interval ``mode`` over the val manifest, pack every frame of every mask
-    kind into ``tmp/<kind>``; return the statistics by kind (decided by the inputs) and the front end's ms per frame
+    kind of :func:`~pipeline.frontend_config.online_kinds` into ``tmp/<kind>``; return the statistics by kind (decided by the inputs) and the front end's ms per frame
     (this machine's: the caller keeps them out of the outputs)."""
     rows = contracts.read_manifest(cfg.data.interim_dir, SPLIT)
     imgsz = int(cfg.train.imgsz)
-    fe = make_frontend(cfg, "online", long_mode=mode)
-    kinds = fe.params.kinds.names
+    kinds = online_kinds(cfg)
+    fe = make_frontend(cfg, "online", kinds=kinds, long_mode=mode)
     ious: dict[str, list[float]] = {k: [] for k in kinds}
     ms: list[float] = []
     fails = {"short": 0, "long": 0}
@@ -110,10 +111,13 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
     root = contracts.online_root(cfg.data.packed_dir)
     root.mkdir(parents=True, exist_ok=True)
     out: dict[str, Any] = {}
+    any_kind = bool(online_kinds(cfg))
+    if not any_kind:
+        log.info("evaluate.online_variants reads no mask kind: the online val sets are empty")
     for m in modes:
         tmp = Path(tempfile.mkdtemp(prefix=f".{m}.", dir=root))
         try:
-            stats, timing = replay(cfg, m, tmp)
+            stats, timing = replay(cfg, m, tmp) if any_kind else ({}, {})
             for kind, st in stats.items():
                 contracts.write_dataset_yaml(tmp / kind, [SPLIT])
                 atomic_write_json(contracts.online_stats_path(tmp / kind), st)

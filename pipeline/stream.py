@@ -16,7 +16,8 @@
   its homography); ``on``/``off`` force it and a contradiction with the weights is an error.
 - The front end is the online one of :func:`pipeline.frontend_config.make_frontend` with the ``masks.*`` settings of
   ``--params`` (params.yaml; the composed defaults of conf/ when absent): ORB, one detection and one match per
-  frame, H(t, t-long) by the configured long mode; masks are all zero until the history exists.
+  frame, H(t, t-long) by the configured long mode; masks are all zero until the history exists. It computes the one
+  mask kind the model reads (its record names it), none for a colour-only model, and nothing else.
 - ``--pipeline`` (default): the read and the front end of frame t+1 run in a thread while the detector runs frame t
   (bounded queue of ``--queue`` frames, 2 for files and 1 for live sources, whose queued frames go stale; the same
   outputs in the same order as ``--no-pipeline``). The threads are
@@ -64,7 +65,7 @@ from pipeline.timing import stats
 log = logging.getLogger("pipeline.stream")
 
 MASK_MODES = ("auto", "on", "off")
-MASK_KINDS = KINDS  # every registered kind (pipeline.motion.kinds): the online front end computes them all
+MASK_KINDS = KINDS  # every registered kind (pipeline.motion.kinds): a model may read any; the front end computes it
 TRACKERS = ("bytetrack", "botsort", "botsort_own_gmc")  # pipeline.yolo.track.TRACKERS (kept light: no import)
 FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "MJPG"}
 
@@ -253,7 +254,8 @@ def run_stream(
 
         tracker = Tracker(track)
     use_frontend = feed or (tracker is not None and tracker.needs_homography)
-    frontend = make_frontend(cfg, "online", stream=str(source)) if use_frontend else None
+    # the front end computes the one kind the model reads (none for a colour-only model's tracker), nothing else
+    frontend = make_frontend(cfg, "online", stream=str(source), kinds=[kind] if feed else []) if use_frontend else None
     rt = OnlineRuntime(det, frontend, kind or "dual", feed, tracker, conf, iou, max_det)
     src = open_source(source, capture)
     try:

@@ -87,7 +87,7 @@ def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> di
         raise DataError(f"{weights}: trained on {det.mask_kind} masks (recorded), variant {variant!r} says {kind}")
     trk = Tracker(tracker)
     use_frontend = channels == 4 or trk.needs_homography
-    frontend = make_frontend(cfg, "online") if use_frontend else None
+    frontend = make_frontend(cfg, "online", kinds=[kind] if kind else []) if use_frontend else None  # its kind only
     rt = OnlineRuntime(det, frontend, kind or "dual", channels == 4, trk, float(t.conf), float(t.iou), int(t.max_det))
 
     interim = cfg.data.interim_dir

@@ -1,4 +1,5 @@
-"""pipeline/frontend_config.py: config -> front end, and masks.kinds held to the registry of mask kinds."""
+"""pipeline/frontend_config.py: config -> front end, masks.kinds a subset of the registry of mask kinds, and the
+kinds each front end computes (only what is read)."""
 from __future__ import annotations
 
 import pytest
@@ -6,19 +7,23 @@ import yaml
 from omegaconf import open_dict
 
 from conftest import REPO, composed
-from pipeline.config import ConfigError, validate_params
-from pipeline.frontend_config import frontend_params, kinds_params
-from pipeline.motion.kinds import KINDS, REGISTRY
+from pipeline.config import ConfigError, run_spec, validate_params
+from pipeline.frontend_config import frontend_params, kinds_params, make_frontend, online_kinds
+from pipeline.motion.kinds import KINDS, PAPER_KINDS, REGISTRY
 
 
-def test_conf_masks_kinds_is_the_registry():
-    """dvc.yaml's pack foreach runs over masks.kinds: it must be the registry, in its order."""
+def test_conf_masks_kinds_are_registered():
+    """dvc.yaml's pack foreach runs over masks.kinds: registered kinds, each once. The default lists every kind;
+    the paper profile only what its runs read (Algorithm 1's three)."""
     conf = yaml.safe_load((REPO / "conf/masks/default.yaml").read_text())
     assert tuple(conf["kinds"]) == KINDS
     for name, keys in (conf.get("kind_params") or {}).items():
         assert set(keys) == set(REGISTRY[name].defaults), name
-    for profile in ("demo", "smoke", "paper"):
+    for profile in ("demo", "smoke"):
         assert tuple(composed(f"experiment={profile}").masks.kinds) == KINDS, profile
+    paper = composed("experiment=paper")
+    read = {str(run_spec(paper, n).variant.mask) for n in paper.ablation.runs}
+    assert tuple(paper.masks.kinds) == PAPER_KINDS and set(PAPER_KINDS) == read
 
 
 def test_kinds_params_from_config():
@@ -30,11 +35,27 @@ def test_kinds_params_from_config():
         assert set(kp.config(name)) == set(REGISTRY[name].defaults)
 
 
-def test_kinds_config_errors():
+def test_any_subset_of_the_registry():
     cfg = composed()
-    cfg.masks.kinds = ["short", "dual"]
-    with pytest.raises(ConfigError, match="masks.kinds.*registry"):
-        kinds_params(cfg)
+    cfg.masks.kinds = ["dual"]
+    assert kinds_params(cfg).names == ("dual",) and not kinds_params(cfg).warms  # no kind here reads the warm-up
+    cfg.masks.kinds = ["dual_hull", "short"]
+    assert frontend_params(cfg, "offline").kinds.names == ("dual_hull", "short")
+    # a front end for one model: its kind only (a model's kind need not be in masks.kinds), or none
+    fe = make_frontend(cfg, "online", kinds=["long"])
+    assert fe.params.kinds.names == ("long",) and fe.params.kinds.params == kinds_params(cfg).params
+    assert make_frontend(cfg, "online", kinds=[]).params.kinds.names == ()
+
+
+def test_kinds_config_errors():
+    for bad, match in (([], "masks.kinds: empty"), (["short", "triple"], "masks.kinds.*not registered"),
+                       (["dual", "dual"], "masks.kinds.*each kind once")):
+        cfg = composed()
+        cfg.masks.kinds = bad
+        with pytest.raises(ConfigError, match=match):
+            kinds_params(cfg)
+    with pytest.raises(ConfigError, match="not registered"):
+        kinds_params(composed(), ["triple"])
     cfg = composed()
     cfg.masks.warmup = "sometimes"
     with pytest.raises(ConfigError, match="masks.warmup"):
@@ -45,6 +66,28 @@ def test_kinds_config_errors():
         cfg.masks.kind_params[name]["nope"] = 1
     with pytest.raises(ConfigError, match="unknown keys"):
         kinds_params(cfg)
+
+
+def test_online_kinds_are_what_the_online_variants_read():
+    cfg = composed("experiment=smoke")
+    want = {str(run_spec(cfg, str(n)).variant.mask) for n in cfg.evaluate.online_variants}
+    assert set(online_kinds(cfg)) == want and list(online_kinds(cfg)) == [k for k in cfg.masks.kinds if k in want]
+    cfg.evaluate.online_variants = []
+    assert online_kinds(cfg) == ()
+    cfg = composed("experiment=smoke")
+    cfg.evaluate.online_variants = ["dual_mga"]
+    cfg.masks.kinds = ["short", "long"]
+    with pytest.raises(ConfigError, match="run 'dual_mga' reads 'dual' masks, which are not in masks.kinds"):
+        online_kinds(cfg)
+
+
+def test_a_run_whose_mask_is_not_computed_is_refused():
+    """masks.kinds: [dual] with a run of short_mga: one line naming the run's mask."""
+    cfg = composed("experiment=smoke")
+    cfg.masks.kinds = ["dual"]
+    with pytest.raises(ConfigError, match=r"short_mga.*'short'") as exc:
+        validate_params(cfg)
+    assert "\n" not in str(exc.value)
 
 
 def test_variant_mask_must_be_a_kind():

@@ -6,7 +6,8 @@ defaults:
   - override /ablation: paper
 
 profile: paper                 # (str) profile name, written into every info file and table header
-masks:                         # (dict) the paper's online front end
+masks:                         # (dict) the paper's masks and online front end
+  kinds: [short, long, dual]   # (list[str]) Algorithm 1's three only: what the paper's variants read (conf/ablation/paper.yaml)
   online:                      # (dict) see conf/masks/default.yaml
     long_mode: cascade         # (str) the paper's homography cascade (Sec. III-E), whatever the demo default is
 evaluate:                      # (dict) the paper's protocol

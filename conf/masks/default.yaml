@@ -16,8 +16,8 @@ blur_ksize: 5                  # (int) Gaussian kernel of the short branch (pape
 open_ksize: 3                  # (int) opening kernel of the long branch
 close_ksize: 7                 # (int) closing kernel of the fused mask
 kernel_shape: ellipse          # (str) morphology kernel shape: ellipse | rect | cross
-# Mask kinds (pipeline/motion/kinds.py): one folder of masks and one packed set per kind; dvc.yaml's pack foreach.
-kinds: [short, long, dual, dual_hull]  # (list[str]) every registered kind, in registry order (a test checks; the masks stage refuses another list)
+# Mask kinds (pipeline/motion/kinds.py): one folder of masks and one packed set per kind of masks.kinds (dvc.yaml's pack foreach).
+kinds: [short, long, dual, dual_hull]  # (list[str]) the kinds masks computes and pack packs: any non-empty subset of the registry, each once; every run's variant reads one of them (or the oracle)
 warmup: longest                # (str) frames without a t-long reference: none (zero long/dual mask, Algorithm 1) | longest (the longest interval with a reference stands in; used by the kinds beyond the paper's only)
 kind_params:                   # (dict) the parameters of the kinds beyond Algorithm 1's, by kind
   dual_hull:                   # (dict) the AND closed wider, each part filled to its convex hull, with the warm-up (pipeline/motion/kinds.py; chosen in reports/bench/motion.md)

@@ -298,7 +298,7 @@ class OnlineFrontEnd:
         t5 = time.perf_counter()
         masks = kinds_from_pairs(gray, (ref_s, res_s) if ref_s is not None else None,
                                  (ref_l, res_l) if ref_l is not None else None, p.mask, p.kinds, warm)
-        if masks.shape != full_shape:
+        if masks and masks.shape != full_shape:
             masks = masks.map(lambda m: upscale_mask(m, full_shape))
         t6 = time.perf_counter()
         ms = lambda a, b: 1000.0 * (b - a)  # noqa: E731

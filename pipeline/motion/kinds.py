@@ -185,15 +185,14 @@ PAPER_KINDS: tuple[str, ...] = tuple(k for k, v in REGISTRY.items() if v.paper)
 # ------------------------------------------------------------------------------------------ computing them
 @dataclass(frozen=True)
 class KindsParams:
-    """Which kinds a front end computes, each kind's config (defaults filled in) and the warm-up rule."""
+    """Which kinds a front end computes (none: the homographies only, e.g. for a colour-only model's tracker), each
+    kind's config (defaults filled in) and the warm-up rule."""
 
     names: tuple[str, ...] = KINDS
     params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     warmup: str = "none"
 
     def __post_init__(self) -> None:
-        if not self.names:
-            raise ValueError("no mask kind to compute: name at least one")
         unknown = [k for k in self.names if k not in REGISTRY]
         if unknown:
             raise ValueError(f"mask kinds {unknown} are not registered (pipeline/motion/kinds.py: {list(KINDS)})")

@@ -98,7 +98,7 @@ class OfflineFrontEnd:
             warm = warm_pair(lambda k: self._pair(t, cur, k)[0], p.short, p.long)
         t2 = time.perf_counter()
         masks = kinds_from_pairs(cur.gray, short, long, p.mask, p.kinds, warm)
-        if masks.shape != cur.full_shape:
+        if masks and masks.shape != cur.full_shape:
             masks = masks.map(lambda m: upscale_mask(m, cur.full_shape))
         for old in [n for n in self._kept if n < t - p.long]:  # frames are pushed in order: never needed again
             del self._kept[old]
