@@ -302,7 +302,8 @@ def run_stream(
     summary = {
         "source": src.name, "source_kind": src.kind, "weights": str(weights), "backend": det.backend,
         "device": det.device, "channels": det.channels, "imgsz": list(det.imgsz), "frontend": use_frontend,
-        "mask_fed": feed, "mask_kind": kind if feed else None, "tracker": track,
+        "mask_fed": feed, "mask_kind": kind if feed else None,
+        "frontend_kinds": list(frontend.params.kinds.names) if frontend is not None else [], "tracker": track,
         "pipelined": bool(pipelined), "queue": int(queue_size) if pipelined else None,
         "threads": {"opencv": cv2.getNumThreads() if threads["opencv"] is None else threads["opencv"],
                     "detector": det.settings},

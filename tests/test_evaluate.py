@@ -59,6 +59,7 @@ def _check_metrics(cfg, m: dict, variant: str) -> dict:
 def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     """One real epoch of dual_mga, the online-mask val set, then the stage: metrics, info, PR, detections."""
     from pipeline.evaluate import run
+    from pipeline.frontend_config import online_kinds
     from pipeline.online_masks import run as online_masks
     from pipeline.train import train
 
@@ -68,8 +69,11 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     cfg.masks.min_inliers = 8
     train(cfg, "dual_mga")
     stats = online_masks(cfg)
-    kinds = list(cfg.masks.kinds)  # every kind in every long mode
+    kinds = list(online_kinds(cfg))  # the kinds the online variants read, in every long mode; no other
+    assert "dual" in kinds and len(kinds) < len(cfg.masks.kinds)
     assert list(stats) == [f"{m}/{k}" for m in cfg.evaluate.online_modes for k in kinds]
+    for m in cfg.evaluate.online_modes:
+        assert sorted(p.name for p in (contracts.online_root(cfg.data.packed_dir) / str(m)).iterdir()) == sorted(kinds)
     # a rerun on the same inputs writes the same bytes (timings go to the run-info file, outside the outputs)
     root = contracts.online_root(cfg.data.packed_dir)
     first = {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}

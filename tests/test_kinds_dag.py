@@ -54,3 +54,44 @@ def test_a_toy_kind_through_the_smoke_dag(tmp_path):
     # the training stages see the new packed set (they depend on every kind)
     dag = subprocess.run(["dvc", "dag", "train@dual_mga"], cwd=repo, capture_output=True, text=True, timeout=120)
     assert "pack@toy" in dag.stdout
+
+
+PAPER_DUAL_RUNS = ("rgb", "dual_concat", "dual_mga", "dual_mga_uniform_pad")  # Tables II/III rows that read dual
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2400)  # a whole DAG in a copy (4 runs): minutes on 2 cores, more on a busy machine
+def test_one_kind_runs_the_dag_for_the_paper_variants_that_read_it(tmp_path):
+    """masks.kinds: [dual] with the paper's variants that read dual: the whole smoke DAG runs, and no stage computes
+    another kind (one mask folder, one packed set, the online sets of dual only)."""
+    import json
+
+    import yaml
+
+    from conftest import composed
+
+    repo = copy_repo(tmp_path / "repo")
+    base = composed("experiment=smoke")
+    drop_runs = [f"~ablation.runs.{r}" for r in base.ablation.runs if r not in PAPER_DUAL_RUNS]  # one seed each
+    # the variants of another kind are not run; removed too, so that no list names them
+    drop_variants = [f"~ablation.variants.{v}" for v, spec in base.ablation.variants.items()
+                     if str(spec.mask) != "dual"]
+    sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke", "masks.kinds=[dual]", *drop_runs,
+        *drop_variants], repo)
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    assert params["masks"]["kinds"] == ["dual"]
+    assert sorted(params["ablation"]["runs"]) == sorted(PAPER_DUAL_RUNS)
+    stages = sh(["dvc", "stage", "list"], repo)
+    assert "pack@dual" in stages and not any(f"pack@{k} " in stages for k in ("short", "long", "dual_hull"))
+    proc = subprocess.run(["dvc", "repro"], cwd=repo, capture_output=True, text=True, timeout=2200)
+    assert proc.returncode == 0, f"dvc repro failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-6000:]}"
+    assert sorted(p.name for p in (repo / "data/masks").iterdir() if p.is_dir()) == ["dual", "stats"]
+    assert sorted(p.name for p in (repo / "data/packed").iterdir() if p.is_dir()) == ["dual", "oracle"]
+    for mode in params["evaluate"]["online_modes"]:
+        assert [p.name for p in (repo / "data/packed_online" / mode).iterdir()] == ["dual"], mode
+    for run in PAPER_DUAL_RUNS:
+        metrics = json.loads((repo / "reports/metrics" / f"{run}.json").read_text())
+        assert "map50" in metrics, run
+    quality = json.loads((repo / "reports/metrics/mask_quality.json").read_text())["kinds"]
+    assert set(quality) == {"dual", "oracle", *(f"online_{m}_dual" for m in params["evaluate"]["online_modes"])}
+    assert "## Table II" in (repo / "reports/tables.md").read_text()

@@ -47,7 +47,7 @@ def test_stream_on_a_video_with_torch_rgb(env, tmp_path) -> None:
 
     cfg, exp, _, video = env
     s = run_stream(video, exp / "rgb" / "model.pt", cfg, save_txt=tmp_path / "d.txt", progress=False)
-    assert s["frames"] == 8 and not s["frontend"] and s["backend"] == "torch"
+    assert s["frames"] == 8 and not s["frontend"] and s["backend"] == "torch" and s["frontend_kinds"] == []
     assert s["stages"]["frontend_ms"]["median"] is None
 
 
@@ -237,7 +237,7 @@ def test_recorded_mask_kind_is_read_back(env, caplog):
         assert load_detector(exp / "dual_mga" / f).mask_kind == "dual"
         assert load_detector(exp / "rgb" / f).mask_kind is None
     s = run_stream(folder, exp / "dual_mga" / "model.pt", cfg, progress=False, max_frames=2)
-    assert s["mask_kind"] == "dual"
+    assert s["mask_kind"] == "dual" and s["frontend_kinds"] == ["dual"]  # the one kind the model reads, computed
     with pytest.raises(ChannelMismatchError, match="trained on dual masks"):
         run_stream(folder, exp / "dual_mga" / "model.onnx", cfg, mask_kind="short", progress=False)
     with pytest.raises(ChannelMismatchError, match="colour only"):

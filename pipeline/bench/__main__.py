@@ -23,6 +23,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     st = sub.add_parser("stream", help="the pipelined stream against the sequential one (issue 10)")
     st.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     st.add_argument("--frames", type=int, default=48, help="synthetic frames per run (default: %(default)s)")
+    fk = sub.add_parser("frontend-kinds", help="the online front end computing every mask kind vs the model's one kind")
+    fk.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    fk.add_argument("--frames", type=int, default=30, help="frames per source (default: %(default)s)")
+    fk.add_argument("--reps", type=int, default=3, help="repetitions, the kind sets taking turns (default: %(default)s)")
     lo = sub.add_parser("loader", help="training dataloader: 4-channel packed PNGs vs the stock 3-channel JPEG path")
     lo.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     lo.add_argument("--images", type=int, default=64, help="frames in each format (default: %(default)s)")
@@ -63,6 +67,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             update_kinds(cfg, Path(args.out), args.real_sequences, args.real_frames)
         else:
             bench_motion(cfg, Path(args.out), args.frames, args.real_sequences, args.real_frames)
+    elif args.what == "frontend-kinds":
+        from pipeline.bench.frontend_kinds import bench as bench_frontend_kinds
+
+        bench_frontend_kinds(cfg, Path(args.out), args.frames, args.reps)
     elif args.what == "loader":
         from pipeline.bench.loader import bench_loader
 

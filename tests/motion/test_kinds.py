@@ -123,11 +123,10 @@ def test_kinds_params_validated():
         K.KindsParams(names=("short", "triple"))
     with pytest.raises(ValueError, match="warmup"):
         K.KindsParams(warmup="always")
-    with pytest.raises(ValueError, match="at least one"):
-        K.KindsParams(names=())
     with pytest.raises(ValueError, match="each kind once"):
         K.KindsParams(names=("dual", "dual"))
     assert K.KindsParams(("dual_hull", "short")).names == ("dual_hull", "short")  # any subset, in any order
+    assert K.KindsParams(()).names == () and not K.KindsParams((), warmup="longest").warms  # none: homographies only
     with pytest.raises(ValueError, match="unknown keys"):
         K.KindsParams(params={"dual_hull": {"nope": 1}})
     assert K.KindsParams(params={"dual_hull": {"close_ksize": 9}}).config("dual_hull")["close_ksize"] == 9
@@ -173,3 +172,26 @@ def test_front_ends_give_every_kind_and_warm_up(seq, mode):
     for t in range(6, len(seq.frames) + 1):
         for k in K.KINDS:
             assert np.array_equal(cold[t - 1].masks[k], res[t - 1].masks[k]), (mode, t, k)
+
+
+@pytest.mark.parametrize("mode", ["offline", "cascade"])
+def test_a_front_end_for_one_kind_or_none(seq, mode):
+    """A front end computing one kind gives that kind only, byte-identical to the same kind computed with every
+    other; with none it gives the homographies and no mask."""
+    kw = dict(max_side=None, kinds=K.KindsParams(warmup="longest"))
+    if mode != "offline":
+        kw.update(features="orb", max_features=800, long_mode=mode)
+    fe_mode = "offline" if mode == "offline" else "online"
+    fe = build_frontend(FrontEndParams(**kw), fe_mode)
+    every = [fe.push(f, t) for t, f in enumerate(seq.frames, start=1)]
+    for k in ("dual", "dual_hull"):
+        fe = build_frontend(FrontEndParams(**{**kw, "kinds": K.KindsParams((k,), warmup="longest")}), fe_mode)
+        for t, f in enumerate(seq.frames, start=1):
+            r = fe.push(f, t)
+            assert list(r.masks) == [k] and np.array_equal(r.masks[k], every[t - 1].masks[k]), (k, t)
+    fe = build_frontend(FrontEndParams(**{**kw, "kinds": K.KindsParams(())}), fe_mode)
+    for t, f in enumerate(seq.frames, start=1):
+        r = fe.push(f, t)
+        assert len(r.masks) == 0 and r.short.ok == every[t - 1].short.ok and r.long.ok == every[t - 1].long.ok
+        if r.short.ok:
+            assert np.array_equal(r.short.H, every[t - 1].short.H)
