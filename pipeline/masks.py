@@ -8,8 +8,8 @@ For every sampled frame t of every split (``<data.interim_dir>/<split>/manifest.
 ``data.sample_every``-th frame; the other frames are read only as references) and each interval k in
 ``masks.intervals`` (default 1 and 5: frame *numbers* t-1 and t-5 of the same sequence), H_{t,t-k} is estimated
 independently (SIFT, ratio test, RANSAC); frame t-k is warped onto t with a valid region, differenced, and the
-short, long and dual masks of Algorithm 1 are written (``docs/contracts.md``), with every other mask kind of the
-registry (:mod:`pipeline.motion.kinds`, ``masks.kinds``):
+mask of every kind of ``masks.kinds`` is written (``docs/contracts.md``; any subset of the registry of
+:mod:`pipeline.motion.kinds`: Algorithm 1's short, long and dual, and the kinds beyond it; nothing else is computed):
 
 - ``<out_dir>/<kind>/<split>/<seq>/<frame:07d>.png``: uint8 0/255, frame size, lossless, one folder per kind;
 - ``<out_dir>/stats/<split>/<seq>.json``: per frame and interval: ok/failed, reason, inliers, matches, mean
@@ -112,7 +112,7 @@ class StageParams:
 
     @property
     def kinds(self) -> tuple[str, ...]:
-        """The mask kinds written (the registry's, :mod:`pipeline.motion.kinds`)."""
+        """The mask kinds written (``masks.kinds``: a subset of :mod:`pipeline.motion.kinds`)."""
         return self.frontend.kinds.names
 
     def fingerprint(self) -> dict:

@@ -1,6 +1,7 @@
 """Adding a mask kind is one function, one registry entry and its config: a toy kind, added in a throw-away copy of
 the repository by editing only pipeline/motion/kinds.py and conf/masks, flows through the smoke DAG (masks, pack,
-the online front end's val sets) with no other file touched."""
+and the online front end's val sets once a run scored online reads it) with no other file touched; and
+``masks.kinds: [dual]`` runs the DAG for the paper's variants that read dual."""
 from __future__ import annotations
 
 import subprocess
@@ -40,9 +41,12 @@ def test_a_toy_kind_through_the_smoke_dag(tmp_path):
     conf.write_text(text)
     changed = sh(["git", "status", "--porcelain"], repo).split("\n")
     assert sorted(ln[3:] for ln in changed if ln.strip()) == ["conf/masks/default.yaml", "pipeline/motion/kinds.py"]
-    sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke"], repo)
+    # a run of a variant on the toy kind, scored online: the online front end's val sets then hold the toy kind too
+    sh([sys.executable, "-m", "pipeline.compose", "experiment=smoke",
+        "+ablation.variants.toy_mga={arch: yolov8n, mask: toy, channels: 4, fusion: mga, pad: channel_aware}",
+        "+ablation.runs.toy_mga={variant: toy_mga, seed: 0}", "evaluate.online_variants=[dual_mga,toy_mga]"], repo)
     stages = sh(["dvc", "stage", "list"], repo)
-    assert "pack@toy" in stages
+    assert "pack@toy" in stages and "train@toy_mga" in stages
     sh(["dvc", "repro", "pack@toy", "online_masks@cascade"], repo, timeout=800)
     for split in ("train", "val"):
         assert any((repo / "data/masks/toy" / split).rglob("*.png")), split
@@ -51,6 +55,8 @@ def test_a_toy_kind_through_the_smoke_dag(tmp_path):
         assert len(list((repo / "data/packed/toy/images" / split).glob("*.png"))) == n_masks
     assert (repo / "data/packed/toy/dataset.yaml").is_file()
     assert any((repo / "data/packed_online/cascade/toy/images/val").glob("*.png"))
+    # only the kinds the online variants read: dual and toy, no other
+    assert sorted(p.name for p in (repo / "data/packed_online/cascade").iterdir()) == ["dual", "toy"]
     # the training stages see the new packed set (they depend on every kind)
     dag = subprocess.run(["dvc", "dag", "train@dual_mga"], cwd=repo, capture_output=True, text=True, timeout=120)
     assert "pack@toy" in dag.stdout

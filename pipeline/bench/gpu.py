@@ -293,7 +293,7 @@ class Check:
         for label, threads in (("opencv_all_cores", os.cpu_count() or 1), ("opencv_1_thread", 1)):
             cv2.setNumThreads(int(threads))
             try:
-                fe = make_frontend(self.cfg, "online", stream="gpu-check")
+                fe = make_frontend(self.cfg, "online", stream="gpu-check", kinds=[kind])  # the one kind it reads
                 ms, parts = [], {}
                 for t, frame in enumerate(frames, start=1):
                     t0 = time.perf_counter()
@@ -575,7 +575,8 @@ class Check:
 
         def one(name: str, pipelined: bool, max_frames: int | None = None) -> dict[str, Any]:
             det = dets[name]
-            fe = make_frontend(self.cfg, "online", stream=str(folder)) if det.channels == 4 else None
+            fe = (make_frontend(self.cfg, "online", stream=str(folder), kinds=[det.mask_kind or "dual"])
+                  if det.channels == 4 else None)
             threads = thread_split(pipelined)
             if threads["opencv"] is not None:
                 cv2.setNumThreads(int(threads["opencv"]))
