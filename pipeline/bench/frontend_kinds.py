@@ -116,9 +116,11 @@ def _f(v: Optional[float], spec: str = ".1f") -> str:
 def markdown(doc: dict[str, Any]) -> list[str]:
     """The tables: per source and long mode, one row per set of kinds."""
     L = [f"`masks.kinds` {doc['masks_kinds']}, `masks.warmup` {doc['warmup']}; {doc['reps']} repetitions, the sets "
-         "taking turns; OpenCV on one thread. *every*: what the stream computed for any model before; a kind alone: "
-         "what it computes for a model that reads that kind; *none*: a colour-only model's tracker (homographies "
-         "only).", ""]
+         "taking turns; OpenCV on one thread. *every*: what the stream and latency computed for any model before "
+         "(every kind of masks.kinds); a kind alone: "
+         "what it computes for a model that reads that kind now; *none*: a colour-only model's tracker (homographies "
+         "only). Steady: frames with a t-long reference; warm-up: frames 2..long (the warm-up pair is looked for only "
+         "for a kind that reads it); ratios to *every* in the same run.", ""]
     for label, src in doc["sources"].items():
         for mode, rows in src["modes"].items():
             L += [f"## {label} ({src['frames']} frames), long mode `{mode}`", "",

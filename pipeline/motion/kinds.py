@@ -1,4 +1,4 @@
-"""The registry of mask kinds: every list of kinds in the project follows :data:`REGISTRY`.
+"""The registry of mask kinds: every list of kinds in the project is drawn from :data:`REGISTRY`.
 
 A kind is a name, a pure function of one frame's :class:`KindInputs` (the compensated differences of Algorithm 1 and
 its binarised masks D_s, D_l) and its own config keys (``masks.kind_params.<name>.*``, with the defaults given
@@ -8,9 +8,9 @@ here). Algorithm 1's three masks are entries like any other::
     long   D_l = Open(Threshold(Delta_l, tau_l))
     dual   M   = Close(D_s AND D_l)                    (the paper's fusion; zero without both references)
 
-The masks stage writes one folder per kind, pack and online_masks one packed set per kind, dvc.yaml's ``pack``
-foreach runs over ``masks.kinds`` (conf/masks; a test checks it equals :data:`KINDS`), and the ablation's
-``mask`` may name any kind. Adding a kind is one function, one :func:`register` call below and its config
+``masks.kinds`` (conf/masks) is any subset of the registry: the masks stage writes one folder and pack one packed set
+per kind of it (dvc.yaml's ``pack`` foreach runs over it), and a run's variant's ``mask`` is one of them (or the
+oracle). online_masks packs the kinds the online variants read. Adding a kind is one function, one :func:`register` call below and its config
 (``masks.kinds`` and, if it has parameters, ``masks.kind_params.<name>``)::
 
     def _mine(x: KindInputs, c: Mapping[str, Any]) -> np.ndarray:
@@ -18,7 +18,7 @@ foreach runs over ``masks.kinds`` (conf/masks; a test checks it equals :data:`KI
 
     register(MaskKind("mine", _mine, "D_s OR D_l"))
 
-Kinds are computed in the order of :data:`KINDS`; a function sees the inputs only (never another kind's output),
+Kinds are computed in the order they are listed; a function sees the inputs only (never another kind's output),
 so the order does not matter. ``version`` enters the masks' fingerprint: bump it when a kind's function changes
 what it computes.
 
