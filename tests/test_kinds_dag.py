@@ -92,7 +92,8 @@ def test_one_kind_runs_the_dag_for_the_paper_variants_that_read_it(tmp_path):
     proc = subprocess.run(["dvc", "repro"], cwd=repo, capture_output=True, text=True, timeout=2200)
     assert proc.returncode == 0, f"dvc repro failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-6000:]}"
     assert sorted(p.name for p in (repo / "data/masks").iterdir() if p.is_dir()) == ["dual", "stats"]
-    assert sorted(p.name for p in (repo / "data/packed").iterdir() if p.is_dir()) == ["dual", "oracle"]
+    packed = (repo / "data/packed").iterdir()
+    assert sorted(p.name for p in packed if p.is_dir() and not p.name.startswith(".")) == ["dual", "oracle"]
     for mode in params["evaluate"]["online_modes"]:
         assert [p.name for p in (repo / "data/packed_online" / mode).iterdir()] == ["dual"], mode
     for run in PAPER_DUAL_RUNS:
