@@ -131,7 +131,7 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
 
     Args:
         cfg: the params (reads data.interim_dir, data.splits, data.n_jobs, masks.out_dir, train.imgsz).
-        kind: a mask kind of ``masks.kinds`` (a subset of the registry of :mod:`pipeline.motion.kinds`).
+        kind: a mask kind of ``masks.kinds`` (the registry of :mod:`pipeline.motion.kinds`).
         out_root: parent of the per-kind output folders (default ``data.packed_dir``).
         root: what relative paths in params and manifests are relative to (the repository root).
     """
