@@ -159,7 +159,7 @@ stages:
       - ${data.packed_dir}/oracle:
           persist: true
 
-  online_masks:  # the val set re-packed with the online front end's masks, every kind, one folder per long mode (asymmetric paradigm)
+  online_masks:  # the val set re-packed with the online front end's masks of the kinds evaluate.online_variants read, one folder per long mode (asymmetric paradigm)
     foreach: ${evaluate.online_modes}
     do:
       cmd: python -m pipeline.online_masks --mode ${item}
@@ -179,11 +179,13 @@ stages:
         - pipeline/schema.py
         - ${data.interim_dir}
         - ${data.raw_dir}
-        - ${masks.out_dir}   # every kind's offline masks (the mask IoU of each kind)
+        - ${masks.out_dir}   # the offline masks of those kinds (the mask IoU of each kind)
       params:
+        - ablation   # the masks of the online variants' runs (frontend_config.online_kinds)
         - data.interim_dir
         - data.packed_dir
         - evaluate.online_modes
+        - evaluate.online_variants
         - masks.blur_ksize
         - masks.close_ksize
         - masks.features

@@ -28,8 +28,8 @@ CLASS_NAMES: tuple[str, ...] = (
 
 
 def mask_kinds(cfg: Any) -> tuple[str, ...]:
-    """The mask kinds of params.yaml (``masks.kinds``): the registry of :mod:`pipeline.motion.kinds` (the masks stage
-    refuses another list and a test holds conf/masks to it); read from params so that this module stays light."""
+    """The mask kinds of params.yaml (``masks.kinds``): a subset of the registry of :mod:`pipeline.motion.kinds`, what
+    the masks stage computes and pack packs; read from params so that this module stays light."""
     return tuple(str(k) for k in cfg.masks.kinds)
 
 

@@ -203,9 +203,12 @@ def _time_frontends(cfg: DictConfig, plan: Sequence[tuple[FrameRow, bool, bool]]
     from pipeline.motion.frontend import LONG_MODES
 
     serving = str(cfg.masks.online.long_mode)
-    orb, sift = make_frontend(cfg, "online", features="orb"), make_frontend(cfg, "offline")
+    # Every front end computes the kinds the 4-channel detectors read, nothing else (none for colour-only ones).
+    orb = make_frontend(cfg, "online", kinds=kinds, features="orb")
+    sift = make_frontend(cfg, "offline", kinds=kinds)
     # The other long-interval modes, timed on the same frames (their masks are not fed to the detectors).
-    others = {m: make_frontend(cfg, "online", features="orb", long_mode=m) for m in LONG_MODES if m != serving}
+    others = {m: make_frontend(cfg, "online", kinds=kinds, features="orb", long_mode=m) for m in LONG_MODES
+              if m != serving}
     rec: dict[str, list[float]] = {"frontend_orb_ms": [], "frontend_sift_ms": [],
                                    **{f"frontend_orb_{m}_ms": [] for m in LONG_MODES}}
     masks: list[dict[str, np.ndarray]] = []
