@@ -228,12 +228,14 @@ stages:
         - pipeline/yolo/trainer.py
         - pipeline/yolo/yolov8n-mga.yaml
         - ${data.packed_dir}/${item.mask}  # the one packed set the run reads (the run's mask: its variant's, checked)
-      params:  # train.* that define the run; not device / cpu_threads / timing_dir (where it runs and where its
-        # seconds go: a queued job on GPU k is restored by `dvc repro` from DVC's run cache, see the README)
+      params:  # train.* that define the run; not device / timing_dir (where it runs and where its seconds go: a
+        # queued job on GPU k is restored by `dvc repro` from DVC's run cache, see the README). cpu_threads is listed:
+        # the torch thread count changes the floating-point sums and so the weights (0 = every core of the machine)
         - data.packed_dir
         - model
         - train.batch
         - train.close_mosaic
+        - train.cpu_threads
         - train.epochs
         - train.fliplr
         - train.hsv_h

@@ -592,6 +592,21 @@ def spread_pick(items: Sequence[Any], n: int) -> list[Any]:
 
 
 # --------------------------------------------------------------------------------------------------- reports
+AGNOSTIC_SCOPES: tuple[str, ...] = ("all", "moving", "static")
+"""The ground truth of the class-agnostic scores: every box, the moving boxes, the static boxes."""
+
+
+def agnostic_key(metric: str, scope: str) -> str:
+    """The metrics-file key of the class-agnostic ``metric`` (``map50`` | ``recall``) over ``scope`` (one of
+    :data:`AGNOSTIC_SCOPES`): ``map50_agnostic``, ``map50_agnostic_moving``, ..., ``recall_agnostic_static``."""
+    return f"{metric}_agnostic{'' if scope == 'all' else '_' + scope}"
+
+
+AGNOSTIC_KEYS: tuple[str, ...] = tuple(agnostic_key(m, s) for m in ("map50", "recall") for s in AGNOSTIC_SCOPES)
+"""Every class-agnostic key of a run's metrics file (every class merged into one), written by evaluate and read by
+summarize and the report."""
+
+
 def metrics_path(metrics_dir: str | Path, run: str) -> Path:
     """Numbers only: ``<metrics_dir>/<run>.json`` (the run's detail; not a DVC metric: :func:`headline_path` is)."""
     return Path(metrics_dir) / f"{run}.json"

@@ -58,15 +58,10 @@ from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_spec, run_stage
 from pipeline.env import hardware_string
 from pipeline.io import atomic_write_json, atomic_write_text
-from pipeline.contracts import MOVING, STATIC
-from pipeline.scoring import (AGNOSTIC_SCOPES, class_agnostic_scores, coco_scores, drop_ignored, pr_rows,
-                              scale_regions, split_scores)
+from pipeline.contracts import AGNOSTIC_KEYS, AGNOSTIC_SCOPES, MOVING, STATIC, agnostic_key
+from pipeline.scoring import class_agnostic_scores, coco_scores, drop_ignored, pr_rows, scale_regions, split_scores
 
 log = logging.getLogger("pipeline.evaluate")
-
-AGNOSTIC_KEYS: tuple[str, ...] = tuple(f"{m}_agnostic{'' if s == 'all' else '_' + s}" for m in ("map50", "recall")
-                                       for s in AGNOSTIC_SCOPES)
-"""``map50_agnostic``, ``map50_agnostic_moving``, ... ``recall_agnostic_static``: every class merged into one."""
 
 METRIC_KEYS: tuple[str, ...] = (
     "map50", "map50_95", "precision", "recall", "f1",
@@ -271,7 +266,7 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         "map50_moving": nan_none(split["moving"]["ap50"]), "map50_static": nan_none(split["static"]["ap50"]),
         "recall_moving": nan_none(split["moving"]["recall"]), "recall_static": nan_none(split["static"]["recall"]),
         "boxes_moving": split["moving"]["boxes"], "boxes_static": split["static"]["boxes"],
-        **{f"{m}_agnostic{'' if sc == 'all' else '_' + sc}": nan_none(agnostic[sc][k])
+        **{agnostic_key(m, sc): nan_none(agnostic[sc][k])
            for m, k in (("map50", "ap50"), ("recall", "recall")) for sc in AGNOSTIC_SCOPES},
         "params": int(count_params(net)), "gflops": round(float(count_gflops(net, TABLE1_IMGSZ, channels)), 3),
         "gflops_imgsz": round(float(count_gflops(net, imgsz, channels)), 3),

@@ -222,9 +222,11 @@ def table_agnostic(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
               "agnostic recall moving %", "agnostic recall static %", "per-class mAP50 % (for reference)"]
     def cells(name: str, e: Entry, vs_rgb: Callable[[str], str]) -> list[str]:
         out = [_name(name, e)]
-        for key in ("map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static"):
+        for scope in contracts.AGNOSTIC_SCOPES:
+            key = contracts.agnostic_key("map50", scope)
             out += [_stat(e, key), vs_rgb(key)]
-        return out + [_stat(e, "recall_agnostic_moving"), _stat(e, "recall_agnostic_static"), _stat(e, "map50")]
+        recall = [_stat(e, contracts.agnostic_key("recall", s)) for s in ("moving", "static")]
+        return out + recall + [_stat(e, "map50")]
 
     return _table(header, _rows_vs_rgb(entries, names, len(header), cells))
 

@@ -13,7 +13,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from pipeline.contracts import MOVING, STATIC
+from pipeline.contracts import AGNOSTIC_SCOPES, MOVING, STATIC  # noqa: F401  AGNOSTIC_SCOPES: re-exported
 
 log = logging.getLogger("pipeline.scoring")
 
@@ -186,10 +186,6 @@ def split_scores(gts: Sequence[ImageBoxes], states: Sequence[np.ndarray], dets: 
            if n_gt.get(c, 0) > 0]
     return {"ap50": float(np.mean(aps)) if aps else float("nan"), "recall": n_hit / n_in if n_in else float("nan"),
             "boxes": int(n_in)}
-
-
-AGNOSTIC_SCOPES: tuple[str, ...] = ("all", "moving", "static")
-"""The ground truth of the class-agnostic scores: every box, the moving boxes, the static boxes."""
 
 
 def class_agnostic_scores(gts: Sequence[ImageBoxes], states: Sequence[np.ndarray], dets: Sequence[ImageBoxes],

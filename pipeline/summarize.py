@@ -48,10 +48,8 @@ from pipeline.io import atomic_write_json
 log = logging.getLogger("pipeline.summarize")
 
 BASELINE = "rgb"
-KEYS = ("map50", "map50_95", "map50_moving", "map50_static",
-        # class-agnostic (every class merged into one): "found" apart from "classified", all / moving / static
-        "map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static",
-        "recall_agnostic", "recall_agnostic_moving", "recall_agnostic_static")
+# class-agnostic (every class merged into one): "found" apart from "classified", all / moving / static
+KEYS = ("map50", "map50_95", "map50_moving", "map50_static", *contracts.AGNOSTIC_KEYS)
 
 
 def spread(values: Sequence[float]) -> dict[str, Any]:

@@ -29,6 +29,7 @@ def smoke_cfg(tmp_path: Path) -> DictConfig:
     cfg.data.packed_dir = str(tmp_path / "packed")
     cfg.masks.out_dir = str(tmp_path / "masks")
     cfg.train.out_dir = str(tmp_path / "models")
+    cfg.train.timing_dir = str(tmp_path / "reports" / "timing")
     cfg.evaluate.metrics_dir = str(tmp_path / "reports" / "metrics")
     cfg.export.out_dir = str(tmp_path / "models" / "export")
     cfg.export.latency_dir = str(tmp_path / "reports" / "latency")

@@ -24,6 +24,7 @@ def composed_smoke(root: Path) -> DictConfig:
     OmegaConf.set_struct(cfg, True)
     cfg.data.interim_dir = str(root / "interim")
     cfg.train.out_dir = str(root / "models")
+    cfg.train.timing_dir = str(root / "timing")
     cfg.train.imgsz = IMGSZ
     cfg.export.out_dir = str(root / "models" / "export")
     cfg.export.latency_dir = str(root / "reports" / "latency")

@@ -112,8 +112,10 @@ def dep_entry(f: Path) -> str:
 # Only the functions a stage can reach (by name, from its module's top level) count, so that ``config.variant``
 # (ablation.variants) is not charged to a stage that never calls it.
 PARAMS = yaml.safe_load((REPO / "params.yaml").read_text())
-# where a run executes, not what it computes: a queued job's device leaves the run-cache key alone (README)
-NOT_LISTED = {"train": {"train.device", "train.cpu_threads"}}
+# where a run executes or records its seconds, not what it computes: a queued job's device leaves the run-cache key
+# alone (README); the timing records are read for display only (report lists them: it shows them)
+NOT_LISTED = {"train": {"train.device", "train.timing_dir"}, "evaluate": {"train.timing_dir"},
+              "evaluate_online": {"train.timing_dir"}, "figures": {"train.timing_dir"}}
 
 
 def _key_prefix(parts: list[str]) -> str:
@@ -431,7 +433,8 @@ def test_dvc_params_are_the_keys_each_stage_reads():
 
 def test_train_stage_lists_every_train_key_but_where_it_runs():
     """train@<run> lists train.* key by key (so that a queued job's `train.device` leaves the stage's run-cache key
-    alone): every key of the schema but device and cpu_threads, and a new key cannot be forgotten."""
+    alone): every key of the schema but device and timing_dir, and a new key cannot be forgotten. cpu_threads is
+    listed: the torch thread count changes the floating-point sums, so the weights."""
     from dataclasses import fields
 
     from pipeline.schema import TrainConf
@@ -439,4 +442,4 @@ def test_train_stage_lists_every_train_key_but_where_it_runs():
     params = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]["train"]["do"]["params"]
     listed = {p.split(".", 1)[1] for p in params if isinstance(p, str) and p.startswith("train.")}
     assert "train" not in params
-    assert listed == {f.name for f in fields(TrainConf)} - {"device", "cpu_threads"}
+    assert listed == {f.name for f in fields(TrainConf)} - {"device", "timing_dir"}

@@ -45,14 +45,18 @@ def _check_metrics(cfg, m: dict, variant: str) -> dict:
     assert m["boxes_moving"] == 12 and m["boxes_static"] == 12  # the motion state of every box, from the truth
     for k in ("map50_moving", "map50_static", "recall_moving", "recall_static"):
         assert 0 <= m[k] <= 1, k
-    from pipeline.evaluate import AGNOSTIC_KEYS
+    from pipeline.contracts import AGNOSTIC_KEYS
 
     for k in AGNOSTIC_KEYS:  # class-agnostic: every class merged, all / moving / static boxes
         assert 0 <= m[k] <= 1, k
     info = json.loads(contracts.info_path(cfg.evaluate.metrics_dir, variant).read_text())
     assert info["variant"] == variant and info["profile"] == "smoke" and info["imgsz"] == 64 and info["epochs"] == 1
     assert info["motion_state"]["method"] == "truth" and info["seed"] == 0
-    assert "synthetic" in info["dataset"] and info["hardware"]
+    assert "synthetic" in info["dataset"]
+    # this machine's numbers are in the run's timing record, not in the info file (a DVC output)
+    assert "hardware" not in info and "speed_ms" not in info
+    timing = json.loads(contracts.timing_path(cfg.train.timing_dir, variant).read_text())["evaluate"]
+    assert timing["hardware"] and timing["speed_ms"]["inference"] > 0
     return info
 
 

@@ -10,6 +10,7 @@ defaults:
 
 profile: screen                # (str) profile name, written into every info file and table header
 train:                         # (dict) the demo's schedule, its own folders
+  cpu_threads: 1               # (int) one torch thread per run: two runs side by side on 2 cores, and the same numbers on any machine (the thread count changes the floating-point sums, so it is part of the run)
   out_dir: models_screen       # (str) run directories outside the demo's models/
   timing_dir: reports/screen/timing  # (str) the screen runs' seconds and step floors
 evaluate:                      # (dict) outputs apart from the demo's
