@@ -170,6 +170,22 @@ ablation:
       channels: 4
       fusion: mga
       pad: channel_aware
+    dual_mga_oracle_md30:
+      arch: yolov8n
+      mask: oracle
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+      train:
+        mask_dropout: 0.3
+    dual_mga_hull_md30:
+      arch: yolov8n
+      mask: dual_hull
+      channels: 4
+      fusion: mga
+      pad: channel_aware
+      train:
+        mask_dropout: 0.3
   runs:
     rgb:
       variant: rgb
@@ -251,6 +267,30 @@ ablation:
       variant: dual_mga_hull
       seed: 0
       mask: dual_hull
+    dual_mga_oracle_md30:
+      variant: dual_mga_oracle_md30
+      seed: 0
+      mask: oracle
+    dual_mga_oracle_md30_s1:
+      variant: dual_mga_oracle_md30
+      seed: 1
+      mask: oracle
+    dual_mga_oracle_md30_s2:
+      variant: dual_mga_oracle_md30
+      seed: 2
+      mask: oracle
+    dual_mga_hull_md30:
+      variant: dual_mga_hull_md30
+      seed: 0
+      mask: dual_hull
+    dual_mga_hull_md30_s1:
+      variant: dual_mga_hull_md30
+      seed: 1
+      mask: dual_hull
+    dual_mga_hull_md30_s2:
+      variant: dual_mga_hull_md30
+      seed: 2
+      mask: dual_hull
 evaluate:
   weights: last
   conf: 0.001
@@ -266,6 +306,7 @@ evaluate:
   online_variants:
   - dual_mga
   - dual_mga_hull
+  - dual_mga_hull_md30
   online_modes:
   - cascade
   - direct

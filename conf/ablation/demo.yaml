@@ -32,3 +32,11 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   # one seed (3 seeds only if the oracle row shows a better cue helps at this budget; in the 2026-12-18 demo run
   # its mAP50 difference to rgb is not shown: reports/tables.md)
   dual_mga_hull:          {variant: dual_mga_hull, seed: 0, mask: dual_hull}           # (run) ours on the fused kind dual_hull
+  # the recipe beyond the paper (mask dropout p = 0.3, picked on seed 9: conf/ablation/screen.yaml), 3 seeds each
+  # paired to rgb: first on the oracle control, where the mask is clean, then on the deployable fused kind
+  dual_mga_oracle_md30:    {variant: dual_mga_oracle_md30, seed: 0, mask: oracle}     # (run) control with the recipe, seed 0
+  dual_mga_oracle_md30_s1: {variant: dual_mga_oracle_md30, seed: 1, mask: oracle}     # (run) seed 1
+  dual_mga_oracle_md30_s2: {variant: dual_mga_oracle_md30, seed: 2, mask: oracle}     # (run) seed 2
+  dual_mga_hull_md30:      {variant: dual_mga_hull_md30, seed: 0, mask: dual_hull}    # (run) deployable with the recipe, seed 0
+  dual_mga_hull_md30_s1:   {variant: dual_mga_hull_md30, seed: 1, mask: dual_hull}    # (run) seed 1
+  dual_mga_hull_md30_s2:   {variant: dual_mga_hull_md30, seed: 2, mask: dual_hull}    # (run) seed 2

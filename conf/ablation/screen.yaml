@@ -8,7 +8,6 @@ defaults:
 
 variants:             # (dict[str, variant]) the screened settings (the oracle's variant with one train.mask_dropout each)
   dual_mga_oracle_md15: {arch: yolov8n, mask: oracle, channels: 4, fusion: mga, pad: channel_aware, train: {mask_dropout: 0.15}}  # (variant) p = 0.15
-  dual_mga_oracle_md30: {arch: yolov8n, mask: oracle, channels: 4, fusion: mga, pad: channel_aware, train: {mask_dropout: 0.3}}  # (variant) p = 0.3
   dual_mga_oracle_md60: {arch: yolov8n, mask: oracle, channels: 4, fusion: mga, pad: channel_aware, train: {mask_dropout: 0.6}}  # (variant) p = 0.6
 
 runs:                 # (dict[str, run]) run name -> {variant, seed (training seed), mask (the variant's, for dvc.yaml)}

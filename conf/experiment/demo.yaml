@@ -10,4 +10,4 @@ profile: demo                  # (str) profile name, written into every info fil
 track:                         # (dict) tracking over a fixed contiguous window of every val sequence
   max_frames: 60               # (int) frames 1-60 of each of the 8 val sequences (2 s; 480 frames per tracker): the whole 300-frame sequences would cost 5x the detector and front-end time for the same targets
 evaluate:                      # (dict) the demo also scores the fused kind on the online front end's masks
-  online_variants: [dual_mga, dual_mga_hull]  # (list[str]) ours and ours on dual_hull, each on every long mode's online masks (the asymmetric tables)
+  online_variants: [dual_mga, dual_mga_hull, dual_mga_hull_md30]  # (list[str]) ours, ours on dual_hull, and that with mask dropout, each on every long mode's online masks (the asymmetric tables)
