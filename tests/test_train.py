@@ -437,7 +437,11 @@ def test_timing_record_holds_the_step_floor_outside_the_outputs(tiny, tmp_path: 
     run = train(cfg, "rgb", packed_dir=packed)
     doc = json.loads((tmp_path / "timing" / "rgb.json").read_text())["train"]
     assert doc["floor_step_seconds"] > 0 and doc["timed_batches"] >= 1 and doc["optimizer_steps"] >= 1
-    assert doc["torch_threads"] >= 1 and doc["train_seconds"] >= doc["floor_step_seconds"]
+    import os
+
+    # the training's threads (ultralytics' final validation resets the count before the record is written)
+    assert doc["torch_threads"] == (int(cfg.train.cpu_threads) or os.cpu_count())
+    assert doc["train_seconds"] >= doc["floor_step_seconds"]
     assert not any(p.name == "rgb.json" for p in run.rglob("*.json"))
 
 

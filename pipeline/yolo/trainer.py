@@ -273,6 +273,10 @@ class _VariantModelMixin:
             import torch
 
             torch.set_num_threads(int(cpu_threads) or os.cpu_count() or 1)
+        import torch
+
+        # the training's thread count (ultralytics' final validation resets it: read it here, not at the end)
+        self._torch_threads = torch.get_num_threads()
 
     def _init_variant(self, variant: Mapping[str, Any] | None, mga_hidden: int | None) -> None:
         """Use the given variant, else the one a DDP launch shipped (:class:`VariantRecord`), else the one recorded
@@ -402,7 +406,8 @@ class _VariantModelMixin:
         sec = getattr(self, "_step_seconds", [])
         return {"floor_step_seconds": round(statistics.median(sec), 4) if sec else None, "timed_batches": len(sec),
                 "optimizer_steps": self.optimizer_steps, "batch": int(self.batch_size),
-                "torch_threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
+                "torch_threads": getattr(self, "_torch_threads", torch.get_num_threads()),
+                "cpu": platform.processor() or platform.machine(),
                 "cpu_count": os.cpu_count(),
                 "loadavg_end": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
 
