@@ -90,10 +90,16 @@ def test_a_run_whose_mask_is_not_computed_is_refused():
     assert "\n" not in str(exc.value)
 
 
-def test_variant_mask_must_be_a_kind():
+def test_run_mask_must_be_a_kind():
     cfg = composed()
     cfg.ablation.variants.dual_mga.mask = "triple"
-    with pytest.raises(ConfigError, match=r"ablation.variants.dual_mga.mask: 'triple' is not one of masks.kinds"):
+    for r in cfg.ablation.runs.values():
+        if r.variant == "dual_mga":
+            r.mask = "triple"
+    with pytest.raises(ConfigError, match=r"ablation.runs.dual_mga.mask: 'triple' is not one of masks.kinds"):
         validate_params(cfg)
+    for r in cfg.ablation.runs.values():
+        if r.variant == "dual_mga":
+            r.mask = KINDS[-1]
     cfg.ablation.variants.dual_mga.mask = KINDS[-1]
     validate_params(cfg)

@@ -49,7 +49,8 @@ def test_stage_pairs_by_seed(smoke_cfg):
     assert s["dual_mga"]["delta_map50_moving_vs_rgb"]["mean"] == pytest.approx(0.15)
     # the one DVC metric: one number per variant, its mean mAP50 over seeds
     head = json.loads(contracts.headline_path(cfg.evaluate.metrics_dir).read_text())
-    assert head == {v: s[v]["map50"]["mean"] for v in cfg.ablation.variants}
+    assert head == {v: s[v]["map50"]["mean"] for v in s}
+    assert set(s) == {str(r.variant) for r in cfg.ablation.runs.values()}  # every variant that has a run
     assert head["rgb"] == pytest.approx(0.25) and head["dual_mga"] == pytest.approx(0.4)
     for k in ("map50_agnostic", "map50_agnostic_moving", "map50_agnostic_static", "recall_agnostic_moving"):
         assert s["dual_mga"][f"delta_{k}_vs_rgb"]["mean"] == pytest.approx(0.15), k
