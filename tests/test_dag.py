@@ -64,7 +64,7 @@ def test_smoke_dag_end_to_end(tmp_path):
         assert info["profile"] == "smoke" and info["dataset"].startswith("synthetic")
         assert "map50_moving" in metrics and "map50_static" in metrics
     summary = json.loads((repo / "reports/metrics/summary.json").read_text())
-    assert set(summary) == set(params["ablation"]["variants"])
+    assert set(summary) == {r["variant"] for r in params["ablation"]["runs"].values()}  # every variant with a run
     assert summary["dual_mga"]["seeds"] == [0, 1] and summary["dual_mga"]["delta_map50_vs_rgb"]["n"] == 2
     for v in params["evaluate"]["online_variants"]:
         for mode in params["evaluate"]["online_modes"]:

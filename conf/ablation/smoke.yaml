@@ -16,5 +16,3 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_identity_init: {variant: dual_mga_identity_init, seed: 0, mask: dual}  # (run) identity-like MGA start
   dual_mga_oracle:        {variant: dual_mga_oracle, seed: 0, mask: oracle}         # (run) control: the true moving boxes as the mask
   dual_mga_hull:          {variant: dual_mga_hull, seed: 0, mask: dual_hull}           # (run) ours on the fused kind dual_hull
-  dual_mga_oracle_md30:   {variant: dual_mga_oracle_md30, seed: 0, mask: oracle}    # (run) the control with mask dropout (the recipe's code path)
-  dual_mga_hull_md30:     {variant: dual_mga_hull_md30, seed: 0, mask: dual_hull}   # (run) dual_hull with mask dropout
