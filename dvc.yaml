@@ -640,7 +640,6 @@ stages:
       - pipeline/schema.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
       - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
-      - ${train.timing_dir}     # validation ms per image and hardware (the runs' timing records)
     params:
       - ablation
       - data.raw_dir
@@ -663,9 +662,9 @@ stages:
       - train.nbs
       - train.optimizer
       - train.out_dir
-      - train.timing_dir
       - train.warmup_epochs
-    outs:
+    outs:  # the val ms per image and the hardware come from the runs' timing records (train.timing_dir), read for
+      # display only and not a dependency: a rerun of a run on another machine leaves the report's inputs as they were
       - reports/tables.md:
           cache: false
 
