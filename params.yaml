@@ -291,6 +291,46 @@ ablation:
       variant: dual_mga_hull_md30
       seed: 2
       mask: dual_hull
+    rgb_s3:
+      variant: rgb
+      seed: 3
+      mask: dual
+    rgb_s4:
+      variant: rgb
+      seed: 4
+      mask: dual
+    dual_mga_s3:
+      variant: dual_mga
+      seed: 3
+      mask: dual
+    dual_mga_s4:
+      variant: dual_mga
+      seed: 4
+      mask: dual
+    dual_mga_oracle_s3:
+      variant: dual_mga_oracle
+      seed: 3
+      mask: oracle
+    dual_mga_oracle_s4:
+      variant: dual_mga_oracle
+      seed: 4
+      mask: oracle
+    dual_mga_hull_s1:
+      variant: dual_mga_hull
+      seed: 1
+      mask: dual_hull
+    dual_mga_hull_s2:
+      variant: dual_mga_hull
+      seed: 2
+      mask: dual_hull
+    dual_mga_hull_s3:
+      variant: dual_mga_hull
+      seed: 3
+      mask: dual_hull
+    dual_mga_hull_s4:
+      variant: dual_mga_hull
+      seed: 4
+      mask: dual_hull
 evaluate:
   weights: last
   conf: 0.001

@@ -40,3 +40,16 @@ runs:                 # (dict[str, run]) run name -> {variant, seed (training se
   dual_mga_hull_md30:      {variant: dual_mga_hull_md30, seed: 0, mask: dual_hull}    # (run) deployable with the recipe, seed 0
   dual_mga_hull_md30_s1:   {variant: dual_mga_hull_md30, seed: 1, mask: dual_hull}    # (run) seed 1
   dual_mga_hull_md30_s2:   {variant: dual_mga_hull_md30, seed: 2, mask: dual_hull}    # (run) seed 2
+  # seeds 3-4 (hull: 1-4) of the primary comparisons, paired to rgb: dual_mga (the paper's claim) and dual_mga_hull
+  # (beyond the paper) against rgb, the oracle as the control; at 3 seeds their class-aware intervals were 10-15
+  # points wide (reports/tables.md, "What these seeds can show"), so 3 seeds could not decide +4.1 either way
+  rgb_s3:                 {variant: rgb, seed: 3, mask: dual}                     # (run) seed 3
+  rgb_s4:                 {variant: rgb, seed: 4, mask: dual}                     # (run) seed 4
+  dual_mga_s3:            {variant: dual_mga, seed: 3, mask: dual}                # (run) seed 3
+  dual_mga_s4:            {variant: dual_mga, seed: 4, mask: dual}                # (run) seed 4
+  dual_mga_oracle_s3:     {variant: dual_mga_oracle, seed: 3, mask: oracle}         # (run) seed 3
+  dual_mga_oracle_s4:     {variant: dual_mga_oracle, seed: 4, mask: oracle}         # (run) seed 4
+  dual_mga_hull_s1:       {variant: dual_mga_hull, seed: 1, mask: dual_hull}           # (run) seed 1
+  dual_mga_hull_s2:       {variant: dual_mga_hull, seed: 2, mask: dual_hull}           # (run) seed 2
+  dual_mga_hull_s3:       {variant: dual_mga_hull, seed: 3, mask: dual_hull}           # (run) seed 3
+  dual_mga_hull_s4:       {variant: dual_mga_hull, seed: 4, mask: dual_hull}           # (run) seed 4
