@@ -166,6 +166,7 @@ stages:
       deps:
         - pipeline/config.py
         - pipeline/contracts.py
+        - pipeline/env.py
         - pipeline/frontend_config.py
         - pipeline/io.py
         - pipeline/motion/__init__.py
@@ -547,11 +548,11 @@ stages:
       - masks.warmup
       - profile
       - seed
-    outs:
-      - ${export.latency_dir}/info:
-          cache: false  # strings and settings of each record (small, committed; report.py joins them)
-      - ${export.latency_dir}/metrics:
-          cache: false  # numbers only, one file per variant and backend
+    outs:  # which records were written, without a timing: every number (<export.latency_dir>/{metrics,info}/
+      # <variant>-<backend>.json, committed; report.py joins and shows them) is this machine's, so none is a DVC
+      # output and a rerun on unchanged inputs leaves dvc.lock as it was
+      - ${export.latency_dir}/records.json:
+          cache: false
 
   track:  # ultralytics' ByteTrack / BoT-SORT (own GMC | our homography) on a variant's detections over the val sequences; HOTA/MOTA/IDF1 (TrackEval)
     matrix:
@@ -639,7 +640,7 @@ stages:
       - pipeline/results.py
       - pipeline/schema.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
-      - ${export.latency_dir}   # latency JSON files (Edge Latency Analysis table)
+      - ${export.latency_dir}/records.json  # which latency records exist (their numbers are read for display only)
     params:
       - ablation
       - data.raw_dir
@@ -663,8 +664,9 @@ stages:
       - train.optimizer
       - train.out_dir
       - train.warmup_epochs
-    outs:  # the val ms per image and the hardware come from the runs' timing records (train.timing_dir), read for
-      # display only and not a dependency: a rerun of a run on another machine leaves the report's inputs as they were
+    outs:  # the val ms per image, the hardware and the latency, front-end and tracker ms come from the timing records
+      # (train.timing_dir) and the latency stage's files, read for display only and not a dependency: a rerun on
+      # another machine leaves the report's inputs as they were
       - reports/tables.md:
           cache: false
 

@@ -501,14 +501,8 @@ def online_packed(packed_root: str | Path, mode: str, kind: str = "dual") -> Pat
 
 def online_stats_path(packed: str | Path) -> Path:
     """Statistics of an online-mask val set decided by its inputs (frames, mask IoU against the offline masks,
-    failures); the front end's timings are in :func:`online_run_info_path`."""
+    failures); the front end's timings are in its timing record (:func:`timing_path`, ``online_masks_<mode>``)."""
     return Path(packed) / "online_stats.json"
-
-
-def online_run_info_path(packed_root: str | Path, mode: str) -> Path:
-    """``<data.packed_dir>_online.run/<mode>.json``: what one run of ``online_masks@<mode>`` measured on this machine
-    (front-end ms per frame). Beside the outputs, never inside one, so a rerun on unchanged inputs hashes the same."""
-    return Path(f"{online_root(packed_root)}.run") / f"{mode}.json"
 
 
 # ------------------------------------------------------------------------------------------------------ runs
@@ -657,9 +651,10 @@ def info_path(metrics_dir: str | Path, run: str) -> Path:
 
 
 def timing_path(timing_dir: str | Path, run: str) -> Path:
-    """A run's machine-dependent record, ``<train.timing_dir>/<run>.json``: ``train`` (seconds, in-run step floor,
-    threads, CPU) and ``evaluate`` (hardware, validation ms per image). Committed, never a DVC output or dependency
-    of a computing stage, so a rerun on another machine leaves ``dvc.lock`` as it was."""
+    """A machine-dependent record, ``<train.timing_dir>/<name>.json``: a run's ``train`` (seconds, in-run step
+    floor, threads, CPU) and ``evaluate`` (hardware, validation ms per image) sections, and the ``online_masks_<mode>``
+    and ``track_<variant>_<tracker>`` stages' ms. Committed, never a DVC output or dependency of a computing stage,
+    so a rerun on another machine leaves ``dvc.lock`` as it was."""
     return Path(timing_dir) / f"{run}.json"
 
 

@@ -42,7 +42,9 @@ Protocols
   ``evaluate.online_variants`` and ``evaluate.online_modes``): the same validator on the val set the online_masks
   stage packed with the online front end's dual masks of that long-interval mode, written to
   ``<evaluate.metrics_dir>/online/<variant>/<mode>.json``: ``map50``, ``map50_95``, ``precision``, ``recall``,
-  ``mask_iou`` (online vs offline masks) and ``frontend_ms`` (this machine).
+  ``mask_iou`` (online vs offline masks). The front end's ms per frame is this machine's: it stays in the
+  online_masks stage's timing record (``<train.timing_dir>/online_masks_<mode>.json``, not a DVC output) and the
+  report reads it from there, so a rerun on another machine leaves ``dvc.lock`` as it was.
 """
 from __future__ import annotations
 
@@ -205,9 +207,6 @@ def run_online(cfg: Any, variant: str, mode: str) -> dict[str, Any]:
     out = {"map50": r6(onl.map50), "map50_95": r6(onl.map50_95), "precision": r6(onl.precision),
            "recall": r6(onl.recall), "mask_iou": stats["mask_iou"] if stats["mask_iou"] is not None else 0.0,
            "frames": stats["frames"]}
-    info = contracts.online_run_info_path(cfg.data.packed_dir, mode)  # timings: this machine's, not a dependency
-    if info.is_file():
-        out["frontend_ms"] = contracts.read_json(info, f"rerun `dvc repro online_masks@{mode}`")["frontend_ms"]["mean"]
     log.info("%s on online masks (%s): mAP50 %.4f, mask IoU with the offline masks %s", variant, mode, onl.map50,
              stats["mask_iou"])
     atomic_write_json(contracts.online_metrics_path(cfg.evaluate.metrics_dir, variant, mode), out)

@@ -21,7 +21,9 @@ Output, per variant and backend (``torch`` | ``onnxruntime`` | ``tensorrt``), on
 (:func:`pipeline.contracts.split_latency`): the numbers in ``<export.latency_dir>/metrics/<variant>-<backend>.json``
 (numbers only; not a DVC metric), the strings and settings (schema, variant, backend, device,
 imgsz, weights, profile, frame_size, sequences, hardware, versions, the overhead's baseline and verdict) in
-``<export.latency_dir>/info/<variant>-<backend>.json``. Joined, the record is; every ``*_ms`` value is
+``<export.latency_dir>/info/<variant>-<backend>.json`` (this machine's timings: committed, never DVC outputs, so a
+rerun leaves ``dvc.lock`` as it was), and ``<export.latency_dir>/records.json``, the stage's one DVC output: the
+records written (variant, backend, channels, imgsz, weights, profile, frames, warmup; no timing). Joined, the record is; every ``*_ms`` value is
 ``{"median", "p95", "mean"}`` in milliseconds over the timed frames::
 
     {"schema": 1, "variant": "dual_mga", "backend": "onnxruntime", "device": "cpu", "channels": 4,
@@ -73,6 +75,10 @@ SCHEMA = 2
 BASELINE = "rgb"
 MAX_CYCLES = 1000  # safety bound on replays of the val frames
 BACKEND_FILES = {"torch": "model.pt", "onnxruntime": "model.onnx", "tensorrt": "model.engine"}
+
+
+RECORDS_FILE = "records.json"
+RECORD_KEYS = ("variant", "backend", "channels", "imgsz", "weights", "profile", "frames", "warmup")
 
 
 def schedule(frames: Sequence[FrameRow], long: int, warmup: int, timed: int) -> Iterator[tuple[FrameRow, bool, bool]]:
@@ -333,6 +339,15 @@ def run(cfg: DictConfig) -> list[dict[str, Any]]:
                  path, r["detector_ms"]["median"], r["end_to_end_ms"]["median"], r["fps"]["median"],
                  r["frontend_orb_ms"]["median"], r["frontend_sift_ms"]["median"],
                  f"; MGA overhead x{o['detector_ratio']:.3f} (goal <= {o['goal']})" if o else "")
+    # the stage's one DVC output: which records this run wrote, without a timing (the same on every machine with the
+    # same backends), so report can follow latency in the DAG while every measured number stays out of dvc.lock
+    atomic_write_json(out / RECORDS_FILE, {"records": [{k: r[k] for k in RECORD_KEYS} for r in records]})
+    written = {contracts.latency_metrics_path(out, r["variant"], r["backend"]).name for r in records}
+    for sub in ("metrics", "info"):  # a record of an earlier run (a backend this machine lacks) would read as current
+        for f in sorted((out / sub).glob("*.json")) if (out / sub).is_dir() else []:
+            if f.name not in written:
+                log.info("%s: removed (not measured in this run)", f)
+                f.unlink()
     return records
 
 

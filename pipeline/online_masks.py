@@ -17,8 +17,8 @@ Output, per mode and per mask kind that the runs of ``evaluate.online_variants``
 "frames" (packed: the sampled val frames), "frames_replayed" (every val frame), "mask_iou" (mean IoU of the online
 and offline masks of that kind over the packed frames where either is set), "short_failures", "long_failures"}``
 (failures over every replayed frame). The front end's ms per frame (this machine, every replayed frame) go to
-``<data.packed_dir>_online.run/<mode>.json`` (:func:`pipeline.contracts.online_run_info_path`), outside the outputs,
-so a rerun on unchanged inputs hashes the same. evaluate
+the timing record ``<train.timing_dir>/online_masks_<mode>.json`` (:func:`pipeline.contracts.timing_path`, section
+``online_masks``; committed, never a DVC output), so a rerun on unchanged inputs hashes the same. evaluate
 scores the online-mask set of its variant's kind (``map50_online_<mode>``). Each mode's folder is written beside its
 final place and moved in whole.
 """
@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
+from pipeline.env import cpu_model
 from pipeline.frontend_config import make_frontend, online_kinds, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json
 
@@ -121,9 +122,8 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
             for kind, st in stats.items():
                 contracts.write_dataset_yaml(tmp / kind, [SPLIT])
                 atomic_write_json(contracts.online_stats_path(tmp / kind), st)
-            info = contracts.online_run_info_path(cfg.data.packed_dir, m)
-            info.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(info, {"mode": m, "frontend_ms": timing})
+            contracts.update_timing(cfg.train.timing_dir, f"online_masks_{m}", "online_masks",
+                                    {"mode": m, "frontend_ms": timing, "hardware": f"{cpu_model()} x{os.cpu_count()} cores"})
             final = root / m
             if final.exists():
                 shutil.rmtree(final)

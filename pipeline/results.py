@@ -74,10 +74,25 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
                 m.update({f"{k}_online_{mode}": v for k, v in json.loads(online.read_text()).items()})
             except (OSError, json.JSONDecodeError) as exc:
                 log.warning("%s: unreadable (%s); the online-mask row is left out", online, exc)
+                continue
+            ms = _frontend_ms(cfg, str(mode))  # this machine's timing, for display (not in the DVC output)
+            if ms is not None:
+                m[f"frontend_ms_online_{mode}"] = ms
     if str(m.get("profile")) != str(cfg.profile):
         return None, (f"stale: {contracts.info_path(mdir, run)} is from profile `{m.get('profile')}`, not "
                       f"`{cfg.profile}`; run `dvc repro evaluate@{run}`")
     return m, ""
+
+
+def _frontend_ms(cfg: Any, mode: str) -> float | None:
+    """Mean ms per frame of the online front end of ``mode``, from the online_masks stage's timing record (None when
+    it is missing or unreadable: a timing is informative only)."""
+    f = contracts.timing_path(cfg.train.timing_dir, f"online_masks_{mode}")
+    try:
+        return num(json.loads(f.read_text())["online_masks"]["frontend_ms"]) if f.is_file() else None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        log.warning("%s: unreadable (%s); the front end's ms are left out", f, exc)
+        return None
 
 
 def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:

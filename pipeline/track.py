@@ -19,11 +19,14 @@ Writes (paths: :mod:`pipeline.contracts`):
 - ``<evaluate.metrics_dir>/track_<variant>_<tracker>.json`` (numbers only; not a DVC metric): ``hota``, ``deta``,
   ``assa``, ``loca``, ``mota``, ``motp``, ``idf1``, ``idp``, ``idr``, ``id_switches``, ``frag``, ``mostly_tracked``,
   ``mostly_lost``, ``false_positives``, ``false_negatives``, ``true_positives``, ``gt_dets``, ``tracker_dets``,
-  ``gt_ids``, ``pairs``, ``frames``, ``sequences``, ``tracker_ms`` (mean ms of the tracker's update per frame),
-  ``frontend_ms`` (mean ms of the front end per frame; 0 when it does not run), ``frontend_for_tracker`` (1 when
-  the front end ran only for the tracker's homography), ``detector_ms``;
+  ``gt_ids``, ``pairs``, ``frames``, ``sequences``, ``frontend_for_tracker`` (1 when the front end ran only for the
+  tracker's homography);
 - ``<evaluate.metrics_dir>/info/track_<variant>_<tracker>.json``: the strings and settings (tracker label and
-  ultralytics options, weights, profile, dataset, hardware, classes).
+  ultralytics options, weights, profile, dataset, classes);
+- this machine's timings, in the timing record ``<train.timing_dir>/track_<variant>_<tracker>.json`` (section
+  ``track``; committed, never a DVC output, so a rerun on unchanged inputs leaves ``dvc.lock`` as it was):
+  ``tracker_ms`` (mean ms of the tracker's update per frame), ``frontend_ms`` (mean ms of the front end per frame;
+  0 when it does not run), ``detector_ms``, ``hardware``.
 """
 from __future__ import annotations
 
@@ -130,23 +133,25 @@ def run(cfg: DictConfig, variant: str, tracker: str, detector: Any = None) -> di
     r6 = lambda x: round(float(x), 6)  # noqa: E731
     metrics = {k: (r6(x) if isinstance(x, float) else int(x)) for k, x in m.items()}
     metrics.update(frames=int(sum(len(f) for f in frames.values())), sequences=len(frames),
-                   tracker_ms=r6(np.mean(ms["tracker_ms"])), frontend_ms=r6(np.mean(ms["frontend_ms"])),
-                   frontend_for_tracker=int(use_frontend and channels == 3), detector_ms=r6(np.mean(ms["detector_ms"])))
+                   frontend_for_tracker=int(use_frontend and channels == 3))
+    timing = {k: r6(np.mean(x)) for k, x in ms.items()}
     spec = TRACKERS[tracker]
     info = {"variant": variant, "tracker": tracker, "label": spec.label, "ultralytics_tracker": spec.kind,
             "gmc": spec.gmc or "none", "tracker_settings": {k: str(x) for k, x in trk.settings.items()},
             "weights": str(weights), "channels": channels, "mask_kind": kind, "conf": float(t.conf),
             "iou": float(t.iou), "max_det": int(t.max_det), "max_frames": limit, "classes": classes,
             "class_names": [contracts.CLASS_NAMES[c] for c in classes], "profile": str(cfg.profile),
-            "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})", "hardware": hardware_string(str(t.device)),
+            "dataset": f"{cfg.data.source} ({cfg.data.raw_dir})",
             "front_end": OmegaConf.to_container(cfg.masks.online, resolve=True) if use_frontend else None,
             "protocol": "TrackEval HOTA/CLEAR/Identity, VisDrone-MOT toolkit rules (pipeline.mot)"}
     d = cfg.evaluate.metrics_dir
     atomic_write_json(contracts.track_info_path(d, variant, tracker), info)
     atomic_write_json(contracts.track_metrics_path(d, variant, tracker), metrics)
+    contracts.update_timing(cfg.train.timing_dir, f"track_{variant}_{tracker}", "track",
+                            {**timing, "hardware": hardware_string(str(t.device))})
     log.info("wrote %s: HOTA %.3f MOTA %.3f IDF1 %.3f, %d ID switches, tracker %.2f ms/frame",
              contracts.track_metrics_path(d, variant, tracker), metrics["hota"], metrics["mota"], metrics["idf1"],
-             metrics["id_switches"], metrics["tracker_ms"])
+             metrics["id_switches"], timing["tracker_ms"])
     return metrics
 
 

@@ -115,7 +115,8 @@ PARAMS = yaml.safe_load((REPO / "params.yaml").read_text())
 # where a run executes or records its seconds, not what it computes: a queued job's device leaves the run-cache key
 # alone (README); the timing records are read for display only (report lists them: it shows them)
 NOT_LISTED = {"train": {"train.device", "train.timing_dir"}, "evaluate": {"train.timing_dir"},
-              "evaluate_online": {"train.timing_dir"}, "figures": {"train.timing_dir"}, "report": {"train.timing_dir"}}
+              "evaluate_online": {"train.timing_dir"}, "figures": {"train.timing_dir"}, "report": {"train.timing_dir"},
+              "online_masks": {"train.timing_dir"}, "track": {"train.timing_dir"}}
 
 
 def _key_prefix(parts: list[str]) -> str:

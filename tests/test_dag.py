@@ -75,7 +75,9 @@ def test_smoke_dag_end_to_end(tmp_path):
     for v in params["track"]["variants"]:
         for t in params["track"]["trackers"]:
             m = json.loads((repo / "reports/metrics" / f"track_{v}_{t}.json").read_text())
-            assert {"hota", "mota", "idf1", "id_switches", "tracker_ms", "frames"} <= set(m), (v, t)
+            assert {"hota", "mota", "idf1", "id_switches", "frames"} <= set(m) and "tracker_ms" not in m, (v, t)
+            timing = json.loads((repo / params["train"]["timing_dir"] / f"track_{v}_{t}.json").read_text())
+            assert timing["track"]["tracker_ms"] > 0, (v, t)
     quality = json.loads((repo / "reports/metrics/mask_quality.json").read_text())["kinds"]
     assert {"short", "long", "dual", "oracle"} <= set(quality) and set(quality["dual"]) == {"train", "val"}
     assert all(f"online_{m}_dual" in quality for m in params["evaluate"]["online_modes"])
@@ -151,12 +153,16 @@ def test_smoke_dag_end_to_end(tmp_path):
     assert _outs(repo, "masks") == _outs_of(lock, "masks")
     status = _sh(["dvc", "status"], repo, timeout=120)
     assert "changed" not in status, status
-    # Timings are not in dvc.lock: a forced rerun of a train and an evaluate stage on unchanged inputs writes the
-    # same outputs (the seconds and the step floor go to the run's timing record, which no stage declares).
+    # Timings are not in dvc.lock: a forced rerun of every timed stage on unchanged inputs writes the same outputs
+    # (the seconds, step floors and ms go to timing records and the latency files, which no stage declares).
     lock = (repo / "dvc.lock").read_text()
-    for stage in ("train@rgb", "evaluate@rgb"):
+    ev, mode = params["evaluate"]["online_variants"][0], params["evaluate"]["online_modes"][0]
+    tv, tt = params["track"]["variants"][0], params["track"]["trackers"][0]
+    for stage in ("train@rgb", "evaluate@rgb", f"online_masks@{mode}", f"evaluate_online@{ev}-{mode}",
+                  f"track@{tv}-{tt}", "latency"):
         _sh(["dvc", "repro", "-f", "-s", stage], repo, timeout=900)
         assert _outs(repo, stage) == _outs_of(lock, stage), stage
+    assert json.loads((repo / params["train"]["timing_dir"] / f"online_masks_{mode}.json").read_text())
     timing = json.loads((repo / params["train"]["timing_dir"] / "rgb.json").read_text())
     assert timing["train"]["floor_step_seconds"] > 0 and "inference" in timing["evaluate"]["speed_ms"]
     assert "speed_ms" not in json.loads((repo / "reports/metrics/info/rgb.json").read_text())

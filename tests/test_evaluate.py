@@ -78,13 +78,14 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     assert list(stats) == [f"{m}/{k}" for m in cfg.evaluate.online_modes for k in kinds]
     for m in cfg.evaluate.online_modes:
         assert sorted(p.name for p in (contracts.online_root(cfg.data.packed_dir) / str(m)).iterdir()) == sorted(kinds)
-    # a rerun on the same inputs writes the same bytes (timings go to the run-info file, outside the outputs)
+    # a rerun on the same inputs writes the same bytes (timings go to the stage's timing record, outside the outputs)
     root = contracts.online_root(cfg.data.packed_dir)
     first = {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
     online_masks(cfg)
     assert {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()} == first and first
     mode0 = str(cfg.evaluate.online_modes[0])
-    assert json.loads(contracts.online_run_info_path(cfg.data.packed_dir, mode0).read_text())["frontend_ms"]["mean"] > 0
+    timing = json.loads(contracts.timing_path(cfg.train.timing_dir, f"online_masks_{mode0}").read_text())
+    assert timing["online_masks"]["frontend_ms"]["mean"] > 0 and timing["online_masks"]["mode"] == mode0
     m = run(cfg, "dual_mga")
     d = cfg.evaluate.metrics_dir
     assert json.loads(contracts.metrics_path(d, "dual_mga").read_text()) == json.loads(json.dumps(m))
@@ -98,7 +99,7 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     for mode in cfg.evaluate.online_modes:
         on = run(cfg, "dual_mga", online=mode)
         assert json.loads(contracts.online_metrics_path(d, "dual_mga", mode).read_text()) == on
-        assert 0 <= on["map50"] <= 1 and 0 <= on["mask_iou"] <= 1 and on["frames"] == 12
+        assert 0 <= on["map50"] <= 1 and 0 <= on["mask_iou"] <= 1 and on["frames"] == 12 and "frontend_ms" not in on
         assert all(stats[f"{mode}/{k}"]["frames"] == 12 and stats[f"{mode}/{k}"]["kind"] == k for k in kinds)
     pr = json.loads(contracts.pr_path(d, "dual_mga").read_text())["pr"]
     assert len(pr) == 101 and set(pr[0]) == {"recall", "precision"}

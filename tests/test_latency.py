@@ -21,6 +21,10 @@ def records(tmp_path_factory):
     from pipeline import latency
 
     cfg = exported_env(tmp_path_factory)
+    for sub in ("metrics", "info"):  # an earlier run's record of a backend this run does not measure
+        stale = Path(cfg.export.latency_dir) / sub / "dual_mga-tensorrt.json"
+        stale.parent.mkdir(parents=True, exist_ok=True)
+        stale.write_text("{}")
     return cfg, latency.run(cfg)
 
 
@@ -29,7 +33,12 @@ def test_latency_files_and_schema(records) -> None:
     out = Path(cfg.export.latency_dir)
     names = ["dual_mga-onnxruntime.json", "dual_mga-torch.json", "rgb-onnxruntime.json", "rgb-torch.json"]
     assert sorted(p.name for p in (out / "metrics").iterdir()) == names
-    assert sorted(p.name for p in (out / "info").iterdir()) == names
+    assert sorted(p.name for p in (out / "info").iterdir()) == names  # the stale tensorrt record is gone
+    # the stage's DVC output names the records and holds no timing: a rerun on unchanged inputs hashes the same
+    index = json.loads((out / "records.json").read_text())["records"]
+    assert sorted(f"{r['variant']}-{r['backend']}.json" for r in index) == names
+    assert all(set(r) == {"variant", "backend", "channels", "imgsz", "weights", "profile", "frames", "warmup"}
+               for r in index)
     by_file = {r["_file"]: r for r in load_latency(out)}
     for p in (out / "metrics").iterdir():
         assert _only_numbers(json.loads(p.read_text())), p  # what `dvc metrics show` lists

@@ -160,8 +160,10 @@ def test_tracking_table(tmp_path, smoke_cfg):
 
     cfg = smoke_cfg  # smoke: dual_mga x {bytetrack, botsort}
     d = cfg.evaluate.metrics_dir
-    m = {"hota": 0.612, "mota": 0.5, "idf1": 0.7, "id_switches": 3, "tracker_ms": 0.84, "frontend_ms": 9.1,
-         "frontend_for_tracker": 0, "gt_dets": 120, "gt_ids": 9}
+    m = {"hota": 0.612, "mota": 0.5, "idf1": 0.7, "id_switches": 3, "frontend_for_tracker": 0, "gt_dets": 120,
+         "gt_ids": 9}
+    contracts.update_timing(cfg.train.timing_dir, "track_dual_mga_botsort", "track",
+                            {"tracker_ms": 0.84, "frontend_ms": 9.1, "detector_ms": 30.0, "hardware": "Test CPU"})
     for path, doc in ((contracts.track_metrics_path(d, "dual_mga", "botsort"), m),
                       (contracts.track_info_path(d, "dual_mga", "botsort"), {"profile": "smoke"}),
                       (contracts.track_metrics_path(d, "dual_mga", "bytetrack"), m),

@@ -267,6 +267,7 @@ def test_track_stage_on_ingested_synthetic_data(tmp_path):
     cfg.synth.out_dir = cfg.data.raw_dir = str(tmp_path / "raw")
     cfg.data.interim_dir = str(tmp_path / "interim")
     cfg.evaluate.metrics_dir = str(tmp_path / "metrics")
+    cfg.train.timing_dir = str(tmp_path / "timing")
     cfg.synth.frames, cfg.synth.train_sequences, cfg.synth.val_sequences = 16, 1, 2
     cfg.masks.min_inliers = 8
     synth.run(cfg)
@@ -281,7 +282,12 @@ def test_track_stage_on_ingested_synthetic_data(tmp_path):
     assert m["hota"] > 0.7 and m["mota"] > 0.7 and m["idf1"] > 0.7 and m["frontend_for_tracker"] == 1
     doc = json.loads(contracts.track_metrics_path(cfg.evaluate.metrics_dir, "rgb", "botsort").read_text())
     assert doc == m and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in doc.values())
+    # this machine's timings go to the stage's timing record, not into the DVC outputs
+    assert not {"tracker_ms", "frontend_ms", "detector_ms"} & set(doc)
+    timing = json.loads(contracts.timing_path(cfg.train.timing_dir, "track_rgb_botsort").read_text())["track"]
+    assert timing["tracker_ms"] > 0 and timing["frontend_ms"] > 0 and timing["hardware"]
     info = json.loads(contracts.track_info_path(cfg.evaluate.metrics_dir, "rgb", "botsort").read_text())
+    assert "hardware" not in info
     assert info["gmc"] == "homography" and info["profile"] == "smoke" and info["class_names"][1] == "car"
     assert (tmp_path / "interim" / "val" / "others.json").is_file()
 

@@ -20,4 +20,4 @@ plots: false                   # (bool) ultralytics plots (labels, batches, curv
 val_every: 1                   # (int) validate after every k-th epoch and after the last (1 = every epoch, ultralytics' way); only validated epochs can become best.pt, skipped ones have NaN val columns in results.csv. Validation draws no training randomness: last.pt is the same for any k
 prefetch: true                 # (bool) with 0 loader workers (ultralytics' choice on the CPU) build the next batches in a thread during the step; the same batches as without it (pipeline/yolo/trainer.py)
 out_dir: models                # (str) run directories: <out_dir>/<variant>/
-timing_dir: reports/timing     # (str) <timing_dir>/<run>.json: the run's seconds and in-run step floor (committed; no stage reads it)
+timing_dir: reports/timing     # (str) <timing_dir>/<name>.json: this machine's seconds (a run's training and step floor, evaluate's, online_masks' and track's ms); committed, no stage depends on it

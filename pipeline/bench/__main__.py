@@ -39,6 +39,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     th.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
     th.add_argument("--run", default="rgb", help="run of ablation.runs to train (default: %(default)s)")
     th.add_argument("--epochs", type=int, default=0, help="epochs (default: 0 = the profile's)")
+    pa = sub.add_parser("pair", help="two training runs: in a row with 2 threads each vs side by side with 1 thread each")
+    pa.add_argument("--out", default="reports/bench", help="output folder (default: %(default)s)")
+    pa.add_argument("--runs", nargs=2, default=["rgb", "rgb_s1"], help="two runs of ablation.runs (default: %(default)s)")
+    pa.add_argument("--epochs", type=int, default=0, help="epochs of every run (default: 0 = the profile's)")
     gp = sub.add_parser("gpu", help="the GPU check for a short GPU loan: training, latency, export, stream; exit 1 when a section fails")
     gp.add_argument("--out", default="reports/bench", help="output folder for gpu.json and gpu.md (default: %(default)s)")
     gp.add_argument("--dry-run", action="store_true", help="the same code on the CPU at tiny sizes (the test's run)")
@@ -83,6 +87,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from pipeline.bench.threads import bench_threads
 
         bench_threads(cfg, Path(args.out), args.run, args.epochs)
+    elif args.what == "pair":
+        from pipeline.bench.pair import bench_pair
+
+        bench_pair(cfg, Path(args.out), args.runs, args.epochs)
     elif args.what == "train":
         from pipeline.bench.train import bench_train
 

@@ -26,19 +26,32 @@ from pipeline.bench.record import machine, write_record
 log = logging.getLogger(__name__)
 
 
-def time_training(cfg: Any, run: str, threads: int, out_dir: Path, epochs: int) -> float:
-    """Wall seconds of ``python -m pipeline.train --run run`` with ``train.cpu_threads=threads`` into ``out_dir``."""
+def start_training(cfg: Any, run: str, threads: int, out_dir: Path, epochs: int) -> subprocess.Popen:
+    """Start ``python -m pipeline.train --run run`` with ``train.cpu_threads=threads`` into ``out_dir`` (its timing
+    record too: a benchmark never touches the committed ones); ``epochs`` > 0 shortens it."""
     c = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
     c.train.cpu_threads, c.train.out_dir = int(threads), str(out_dir)
+    c.train.timing_dir = str(out_dir / "timing")
     if epochs:
         c.train.epochs = int(epochs)
+    out_dir.mkdir(parents=True, exist_ok=True)
     params = out_dir.parent / f"params_{out_dir.name}.yaml"
     OmegaConf.save(c, params)
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "pipeline.train", "--params", str(params), "--run", run],
-                          capture_output=True, text=True)
+    return subprocess.Popen([sys.executable, "-m", "pipeline.train", "--params", str(params), "--run", run],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def finish_training(proc: subprocess.Popen) -> None:
+    """Wait for a :func:`start_training` process; a failure raises with its stderr's tail."""
+    _, err = proc.communicate()
     if proc.returncode:
-        raise RuntimeError(f"pipeline.train failed ({proc.returncode}): {proc.stderr[-3000:]}")
+        raise RuntimeError(f"pipeline.train failed ({proc.returncode}): {err[-3000:]}")
+
+
+def time_training(cfg: Any, run: str, threads: int, out_dir: Path, epochs: int) -> float:
+    """Wall seconds of ``python -m pipeline.train --run run`` with ``train.cpu_threads=threads`` into ``out_dir``."""
+    t0 = time.perf_counter()
+    finish_training(start_training(cfg, run, threads, out_dir, epochs))
     return time.perf_counter() - t0
 
 

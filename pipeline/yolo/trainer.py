@@ -265,16 +265,14 @@ class _VariantModelMixin:
             from ultralytics.utils import YAML
 
             YAML.save(self.save_dir / "args.yaml", relative_paths(vars(self.args)))
-        if self.device.type == "cpu":
-            # ultralytics' select_device leaves one core free (torch threads = cpu_count - 1); train.cpu_threads
-            # decides (0 = every core): on 2 cores one YOLOv8n step at batch 8 and 320 px is 1.7x faster on 2 threads
-            import os
-
-            import torch
-
-            torch.set_num_threads(int(cpu_threads) or os.cpu_count() or 1)
         import torch
 
+        if self.device.type == "cpu":
+            # ultralytics' select_device leaves one core free (torch threads = cpu_count - 1); train.cpu_threads
+            # decides (0 = every core; the speed of each setting: reports/bench/threads.md)
+            import os
+
+            torch.set_num_threads(int(cpu_threads) or os.cpu_count() or 1)
         # the training's thread count (ultralytics' final validation resets it: read it here, not at the end)
         self._torch_threads = torch.get_num_threads()
 
