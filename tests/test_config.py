@@ -143,7 +143,8 @@ def test_runs_name_existing_variants():
 
     cfg = composed()
     # the primary comparisons have seeds 0-4, paired to rgb's (the rows that decide nothing keep 3)
-    assert {r.seed for r in runs_of(cfg, "dual_mga")} == {r.seed for r in runs_of(cfg, "rgb")} == {0, 1, 2, 3, 4}
+    assert {r.seed for r in runs_of(cfg, "dual_mga")} == {0, 1, 2, 3, 4}
+    assert {r.seed for r in runs_of(cfg, "dual_mga_hull")} == {r.seed for r in runs_of(cfg, "rgb")}
     assert {r.seed for r in runs_of(cfg, "dual_concat")} == {0, 1, 2}
     spec = run_spec(cfg, "dual_mga_s1")
     assert spec.variant_name == "dual_mga" and spec.seed == 1 and spec.variant.fusion == "mga"
