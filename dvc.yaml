@@ -344,11 +344,12 @@ stages:
     params:
       - ablation
       - evaluate.metrics_dir
+      - evaluate.summary_dir
     outs:
-      - ${evaluate.metrics_dir}/summary.json:
+      - ${evaluate.summary_dir}/summary.json:
           cache: false
     metrics:  # the one DVC metric: each variant's mean mAP50 (`dvc exp show`, `dvc metrics show`)
-      - ${evaluate.metrics_dir}/map50.json:
+      - ${evaluate.summary_dir}/map50.json:
           cache: false
 
   mask_quality:  # per mask kind and online mode: moving boxes covered by speed, static false motion, background, ghosts, no long reference
@@ -649,6 +650,7 @@ stages:
       - evaluate.motion_state_dir
       - evaluate.online_modes
       - evaluate.online_variants   # an asymmetric table per online variant
+      - evaluate.summary_dir
       - evaluate.weights
       - export.latency_dir
       - masks.online.features

@@ -199,17 +199,13 @@ ablation:
       variant: rgb
       seed: 2
       mask: dual
-    dual_concat:
-      variant: dual_concat
-      seed: 0
+    rgb_s3:
+      variant: rgb
+      seed: 3
       mask: dual
-    dual_concat_s1:
-      variant: dual_concat
-      seed: 1
-      mask: dual
-    dual_concat_s2:
-      variant: dual_concat
-      seed: 2
+    rgb_s4:
+      variant: rgb
+      seed: 4
       mask: dual
     dual_mga:
       variant: dual_mga
@@ -223,82 +219,6 @@ ablation:
       variant: dual_mga
       seed: 2
       mask: dual
-    short_mga:
-      variant: short_mga
-      seed: 0
-      mask: short
-    short_mga_s1:
-      variant: short_mga
-      seed: 1
-      mask: short
-    short_mga_s2:
-      variant: short_mga
-      seed: 2
-      mask: short
-    long_mga:
-      variant: long_mga
-      seed: 0
-      mask: long
-    long_mga_s1:
-      variant: long_mga
-      seed: 1
-      mask: long
-    long_mga_s2:
-      variant: long_mga
-      seed: 2
-      mask: long
-    dual_mga_oracle:
-      variant: dual_mga_oracle
-      seed: 0
-      mask: oracle
-    dual_mga_oracle_s1:
-      variant: dual_mga_oracle
-      seed: 1
-      mask: oracle
-    dual_mga_oracle_s2:
-      variant: dual_mga_oracle
-      seed: 2
-      mask: oracle
-    dual_mga_uniform_pad:
-      variant: dual_mga_uniform_pad
-      seed: 0
-      mask: dual
-    dual_mga_hull:
-      variant: dual_mga_hull
-      seed: 0
-      mask: dual_hull
-    dual_mga_oracle_md30:
-      variant: dual_mga_oracle_md30
-      seed: 0
-      mask: oracle
-    dual_mga_oracle_md30_s1:
-      variant: dual_mga_oracle_md30
-      seed: 1
-      mask: oracle
-    dual_mga_oracle_md30_s2:
-      variant: dual_mga_oracle_md30
-      seed: 2
-      mask: oracle
-    dual_mga_hull_md30:
-      variant: dual_mga_hull_md30
-      seed: 0
-      mask: dual_hull
-    dual_mga_hull_md30_s1:
-      variant: dual_mga_hull_md30
-      seed: 1
-      mask: dual_hull
-    dual_mga_hull_md30_s2:
-      variant: dual_mga_hull_md30
-      seed: 2
-      mask: dual_hull
-    rgb_s3:
-      variant: rgb
-      seed: 3
-      mask: dual
-    rgb_s4:
-      variant: rgb
-      seed: 4
-      mask: dual
     dual_mga_s3:
       variant: dual_mga
       seed: 3
@@ -307,14 +227,10 @@ ablation:
       variant: dual_mga
       seed: 4
       mask: dual
-    dual_mga_oracle_s3:
-      variant: dual_mga_oracle
-      seed: 3
-      mask: oracle
-    dual_mga_oracle_s4:
-      variant: dual_mga_oracle
-      seed: 4
-      mask: oracle
+    dual_mga_hull:
+      variant: dual_mga_hull
+      seed: 0
+      mask: dual_hull
     dual_mga_hull_s1:
       variant: dual_mga_hull
       seed: 1
@@ -331,12 +247,57 @@ ablation:
       variant: dual_mga_hull
       seed: 4
       mask: dual_hull
+    dual_mga_oracle:
+      variant: dual_mga_oracle
+      seed: 0
+      mask: oracle
+    dual_mga_oracle_s1:
+      variant: dual_mga_oracle
+      seed: 1
+      mask: oracle
+    dual_mga_oracle_s2:
+      variant: dual_mga_oracle
+      seed: 2
+      mask: oracle
+    dual_mga_oracle_s3:
+      variant: dual_mga_oracle
+      seed: 3
+      mask: oracle
+    dual_mga_oracle_s4:
+      variant: dual_mga_oracle
+      seed: 4
+      mask: oracle
+    dual_concat:
+      variant: dual_concat
+      seed: 0
+      mask: dual
+    short_mga:
+      variant: short_mga
+      seed: 0
+      mask: short
+    long_mga:
+      variant: long_mga
+      seed: 0
+      mask: long
+    dual_mga_uniform_pad:
+      variant: dual_mga_uniform_pad
+      seed: 0
+      mask: dual
+    dual_mga_oracle_md30:
+      variant: dual_mga_oracle_md30
+      seed: 0
+      mask: oracle
+    dual_mga_hull_md30:
+      variant: dual_mga_hull_md30
+      seed: 0
+      mask: dual_hull
 evaluate:
   weights: last
   conf: 0.001
   iou: 0.7
   max_det: 1000
   metrics_dir: reports/metrics
+  summary_dir: reports/metrics
   crosscheck_tol: 0.01
   ignore_overlap: 0.5
   motion_state_dir: data/motion_state

@@ -39,7 +39,7 @@ class Entry:
 
 def load_summary(cfg: Any) -> dict[str, Any]:
     """summarize's ``summary.json`` (empty when the stage has not run)."""
-    f = contracts.summary_path(cfg.evaluate.metrics_dir)
+    f = contracts.summary_path(cfg.evaluate.summary_dir)
     if not f.is_file():
         return {}
     try:

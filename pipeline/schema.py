@@ -155,6 +155,7 @@ class EvaluateConf:
     iou: float = MISSING
     max_det: int = MISSING
     metrics_dir: str = MISSING
+    summary_dir: str = MISSING
     crosscheck_tol: float = MISSING
     ignore_overlap: float = MISSING
     motion_state_dir: str = MISSING

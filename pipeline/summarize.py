@@ -3,7 +3,7 @@
     python -m pipeline.summarize [key=value ...]
 
 Reads the metrics file of every configured run (``ablation.runs``; never a glob) and writes
-``<evaluate.metrics_dir>/summary.json`` (read by the report; not a DVC metric)::
+``<evaluate.summary_dir>/summary.json`` (the metrics folder unless a profile puts it apart) (read by the report; not a DVC metric)::
 
     {"<variant>": {"seeds": [0, 1, 2],
                    "map50": {"mean", "std", "values"}, "map50_95": {...}, "map50_moving": {...}, "map50_static": {...},
@@ -28,7 +28,7 @@ when val holds no static box) is null here, and so is its difference to the base
 the report then shows no number. A metrics file that lacks a key (written before the key existed) is an error that
 names the run's file and the stage to rerun.
 
-It also writes ``<evaluate.metrics_dir>/map50.json``, ``{"<variant>": mean mAP50}``: the project's one DVC
+It also writes ``<evaluate.summary_dir>/map50.json``, ``{"<variant>": mean mAP50}``: the project's one DVC
 metric, one column per variant, so that ``dvc exp show`` and ``dvc metrics show`` stay readable in a terminal (every
 other number is in summary.json, the per-run files and ``reports/tables.md``).
 """
@@ -130,8 +130,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     doc[f"delta_{k}_vs_{BASELINE}"] = None if any(a is None or b is None for a, b in pairs) else \
                         paired_difference([a - b for a, b in pairs])
         summary[name] = doc
-    atomic_write_json(contracts.summary_path(mdir), summary)
-    atomic_write_json(contracts.headline_path(mdir), headline(summary))
+    atomic_write_json(contracts.summary_path(cfg.evaluate.summary_dir), summary)
+    atomic_write_json(contracts.headline_path(cfg.evaluate.summary_dir), headline(summary))
     for name, doc in summary.items():
         d = doc.get(f"delta_map50_vs_{BASELINE}")
         log.info("%s (seeds %s): mAP50 %s +- %s%s", name, doc["seeds"], (doc["map50"] or {}).get("mean"),

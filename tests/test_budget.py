@@ -1,4 +1,5 @@
-"""The budget profile: the demo's data and recipe, 3x the optimiser steps, its own folders."""
+"""The profiles beside the default repro: the budget (the demo's data and recipe, 3x the optimiser steps, its own
+folders) and the demo's secondary rows (more runs of the demo, its own summary)."""
 from __future__ import annotations
 
 from conftest import composed
@@ -21,7 +22,7 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     budget = _flat(OmegaConf.to_container(composed("experiment=budget"), resolve=True))
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
     assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.out_dir",
-                      "train.timing_dir", "evaluate.metrics_dir", "export.latency_dir",
+                      "train.timing_dir", "evaluate.metrics_dir", "evaluate.summary_dir", "export.latency_dir",
                       "evaluate.online_variants"}  # only the budget's own MGA row
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
@@ -50,3 +51,39 @@ def test_report_writes_where_it_is_told(tmp_path, smoke_cfg):
     params.write_text(yaml.safe_dump(OmegaConf.to_container(smoke_cfg, resolve=True)))
     assert main(["--params", str(params), "--out-dir", str(tmp_path / "budget")]) == 0
     assert (tmp_path / "budget" / "tables.md").is_file()
+
+
+def test_default_repro_stays_within_its_step_budget_and_the_rows_add_only_runs():
+    import math
+
+    from omegaconf import OmegaConf
+
+    demo = OmegaConf.to_container(composed("experiment=demo"), resolve=True)
+    # optimiser steps of the default `dvc repro`: every run trains epochs x batches of its sampled train frames
+    # (nbs = batch: one step per batch)
+    synth, train = demo["synth"], demo["train"]
+    images = synth["train_sequences"] * math.ceil(synth["frames"] / synth["sample_every"]["train"])
+    steps = len(demo["ablation"]["runs"]) * train["epochs"] * math.ceil(images / train["batch"])
+    assert train["nbs"] == train["batch"] and steps <= 12_000, steps
+    # the primary comparisons keep 5 seeds paired to rgb in the default repro
+    seeds = {}
+    for v in demo["ablation"]["runs"].values():
+        seeds.setdefault(v["variant"], set()).add(v["seed"])
+    for name in ("rgb", "dual_mga", "dual_mga_hull", "dual_mga_oracle"):
+        assert seeds[name] == {0, 1, 2, 3, 4}, name
+    # the rows composition: the demo's runs and more, nothing else trained differently; its summary apart
+    rows = _flat(OmegaConf.to_container(composed("experiment=demo_rows"), resolve=True))
+    flat = _flat(demo)
+    differ = {k for k in flat.keys() | rows.keys() if flat.get(k) != rows.get(k)}
+    assert differ == {"ablation.runs", "train.out_dir", "evaluate.summary_dir", "evaluate.online_variants"}
+    assert demo["ablation"]["runs"].items() <= rows["ablation.runs"].items()
+    extra = [v for r, v in rows["ablation.runs"].items() if r not in demo["ablation"]["runs"]]
+    assert all(seeds.get(v["variant"]) for v in extra)  # every variant has its seed 0 in the demo
+    # every extra run has its rgb pair (the same seed) in the demo or among the extra runs, and rgb only ever comes
+    # with a pair to it
+    rgb_seeds = seeds["rgb"] | {v["seed"] for v in extra if v["variant"] == "rgb"}
+    assert all(v["seed"] in rgb_seeds for v in extra)
+    assert all(any(w["seed"] == v["seed"] and w["variant"] != "rgb" for w in extra)
+               for v in extra if v["variant"] == "rgb")
+    assert rows["evaluate.summary_dir"] != flat["evaluate.summary_dir"]
+    assert not str(rows["train.out_dir"]).startswith(str(flat["train.out_dir"]) + "/")  # not inside models/

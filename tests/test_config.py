@@ -142,10 +142,14 @@ def test_runs_name_existing_variants():
     from pipeline.config import run_spec, runs_of, validate_params
 
     cfg = composed()
-    # the primary comparisons have seeds 0-4, paired to rgb's (the rows that decide nothing keep 3)
+    # the primary comparisons have seeds 0-4, paired to rgb's; the rows that decided nothing keep seed 0 here (their
+    # seeds 1-2 are in ablation=demo_rows, with dual_mga_hull's and rgb's seeds 5-7)
     assert {r.seed for r in runs_of(cfg, "dual_mga")} == {0, 1, 2, 3, 4}
     assert {r.seed for r in runs_of(cfg, "dual_mga_hull")} == {r.seed for r in runs_of(cfg, "rgb")}
-    assert {r.seed for r in runs_of(cfg, "dual_concat")} == {0, 1, 2}
+    assert {r.seed for r in runs_of(cfg, "dual_concat")} == {0}
+    rows = composed("experiment=demo_rows")  # beyond the demo's step cap: the rows' seeds 1-2, hull and rgb 5-7
+    assert {r.seed for r in runs_of(rows, "dual_concat")} == {0, 1, 2}
+    assert {r.seed for r in runs_of(rows, "dual_mga_hull")} == {r.seed for r in runs_of(rows, "rgb")} == set(range(8))
     spec = run_spec(cfg, "dual_mga_s1")
     assert spec.variant_name == "dual_mga" and spec.seed == 1 and spec.variant.fusion == "mga"
     with pytest.raises(ConfigError, match="unknown run"):

@@ -4,6 +4,7 @@ conf: 0.001                    # (float) confidence floor of the predictions sco
 iou: 0.7                       # (float) NMS IoU threshold
 max_det: 1000                  # (int) detections kept per image (also the COCO maxDets); explicit: VisDrone frames are dense
 metrics_dir: reports/metrics   # (str) <metrics_dir>/<variant>.json, info/, pr/, detections/, online/
+summary_dir: ${evaluate.metrics_dir}  # (str) summarize's summary.json and map50.json (a profile that reads the demo's run files but summarizes its own run list puts them apart)
 crosscheck_tol: 0.01           # (float) max |ultralytics - faster-coco-eval| mAP (fraction) accepted by the cross-check
 ignore_overlap: 0.5            # (float) coco_*_ignore: drop GT and detections with more than this area fraction in ignored regions
 motion_state_dir: data/motion_state  # (str) motion_state output: <dir>/<split>.json, one state per label row
