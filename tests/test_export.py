@@ -78,6 +78,20 @@ def test_parity_failure_fails_the_stage_but_keeps_the_record(cfg, tmp_path) -> N
     assert rec["parity"]["passed"] is False and rec["parity"]["max_abs_diff"] > 0
 
 
+def test_the_same_weights_export_to_the_same_bytes(cfg, tmp_path) -> None:
+    """A rerun of the export stage must leave its output hash (and every stage that reads it) as it was: no
+    export timestamp in the ONNX metadata."""
+    import onnx
+
+    from pipeline.yolo.exporter import export_onnx
+
+    pt = Path(cfg.export.out_dir) / "rgb" / "model.pt"
+    a = export_onnx(pt, tmp_path / "a.onnx", IMGSZ, int(cfg.export.opset), False)
+    b = export_onnx(pt, tmp_path / "b.onnx", IMGSZ, int(cfg.export.opset), False)
+    assert a.read_bytes() == b.read_bytes()
+    assert "date" not in {p.key for p in onnx.load(str(a)).metadata_props}
+
+
 def test_missing_weights_is_a_clear_error(cfg, tmp_path) -> None:
     from pipeline import export
     from pipeline.config import DataError

@@ -16,9 +16,18 @@ from ultralytics import YOLO  # noqa: E402
 
 
 def export_onnx(pt: Path, onnx_path: Path, imgsz: int, opset: int, dynamic: bool) -> Path:
-    """``pt`` -> ``onnx_path`` (batch 1, simplified with onnxslim, static unless ``dynamic``)."""
+    """``pt`` -> ``onnx_path`` (batch 1, simplified with onnxslim, static unless ``dynamic``). The same weights give
+    the same bytes: ultralytics' export timestamp (metadata ``date``) is dropped, so a rerun of the export stage
+    leaves its output hash, and the stages that read it, as they were."""
+    import onnx
+
     f = YOLO(str(pt)).export(format="onnx", imgsz=int(imgsz), opset=int(opset), simplify=True, dynamic=bool(dynamic),
                              batch=1, device="cpu", verbose=False)
+    model = onnx.load(str(f))
+    kept = [p for p in model.metadata_props if p.key != "date"]
+    del model.metadata_props[:]
+    model.metadata_props.extend(kept)
+    onnx.save(model, str(f))
     if Path(f).resolve() != Path(onnx_path).resolve():
         shutil.move(str(f), onnx_path)
     return Path(onnx_path)
