@@ -31,6 +31,7 @@ def smoke_cfg(tmp_path: Path) -> DictConfig:
     cfg.train.out_dir = str(tmp_path / "models")
     cfg.train.timing_dir = str(tmp_path / "reports" / "timing")
     cfg.evaluate.metrics_dir = str(tmp_path / "reports" / "metrics")
+    cfg.evaluate.summary_dir = cfg.evaluate.metrics_dir  # composed resolved: it would still name the real reports/metrics
     cfg.export.out_dir = str(tmp_path / "models" / "export")
     cfg.export.latency_dir = str(tmp_path / "reports" / "latency")
     return cfg
