@@ -506,7 +506,8 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "",
         "Where a variant was trained with several seeds (`ablation.runs`), its mAP is the mean ± the sample standard "
         "deviation over the seeds (n = seeds), and its difference to the baseline is the mean of the differences "
-        "paired by seed with Student's t 95 % interval (`reports/metrics/summary.json`). A difference is **shown** "
+        f"paired by seed with Student's t 95 % interval (`{contracts.summary_path(cfg.evaluate.summary_dir)}`). "
+        "A difference is **shown** "
         "only when its interval excludes 0. Other columns are those of the seed-0 run.",
         "",
         "## Training schedule of this run",
