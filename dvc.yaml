@@ -697,6 +697,7 @@ stages:
       - evaluate.online_modes
       - evaluate.qualitative_conf
       - evaluate.qualitative_match_iou
+      - evaluate.summary_dir
       - evaluate.weights
       - masks.intervals
       - masks.kinds
