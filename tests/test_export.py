@@ -85,7 +85,9 @@ def test_the_same_weights_export_to_the_same_bytes(cfg, tmp_path) -> None:
 
     from pipeline.yolo.exporter import export_onnx
 
-    pt = Path(cfg.export.out_dir) / "rgb" / "model.pt"
+    import shutil
+
+    pt = shutil.copy2(Path(cfg.export.out_dir) / "rgb" / "model.pt", tmp_path / "model.pt")  # the exporter writes beside it
     a = export_onnx(pt, tmp_path / "a.onnx", IMGSZ, int(cfg.export.opset), False)
     b = export_onnx(pt, tmp_path / "b.onnx", IMGSZ, int(cfg.export.opset), False)
     assert a.read_bytes() == b.read_bytes()
