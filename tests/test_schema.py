@@ -68,9 +68,13 @@ def test_a_run_whose_mask_is_not_computed_is_refused_in_one_line():
 
     cfg = _demo()
     cfg.masks.kinds = ["dual"]
-    with pytest.raises(ConfigError, match=r"ablation.runs.short_mga.mask: 'short' is not one of masks.kinds") as e:
+    with pytest.raises(ConfigError, match=r"ablation\.runs\.\w+\.mask: '\w+' is not one of masks\.kinds") as e:
         validate_params(cfg)
     assert "\n" not in str(e.value)
+    import re
+
+    run, mask = re.search(r"ablation\.runs\.(\w+)\.mask: '(\w+)'", str(e.value)).groups()
+    assert cfg.ablation.runs[run].mask == mask and mask not in ("dual", "oracle")  # the first run it cannot serve
     cfg = _demo()
     cfg.masks.kinds = ["dual", "dual"]
     with pytest.raises(ConfigError, match="each mask kind once"):
