@@ -60,6 +60,11 @@ def hardware_label(hw: dict[str, Any] | None = None) -> str:
     return s + (f", GPU {hw['gpu']}" if hw.get("gpu") else ", no GPU")
 
 
+def cpu_string() -> str:
+    """CPU model and core count, ``<cpu> x<n> cores`` (the device-free part of :func:`hardware_string`)."""
+    return f"{cpu_model()} x{os.cpu_count()} cores"
+
+
 def hardware_string(device: str) -> str:
     """CPU model, core count, and the torch device a stage ran on (``cuda:0 (<name>)`` on a GPU)."""
     dev = str(device)
@@ -69,7 +74,7 @@ def hardware_string(device: str) -> str:
         name = gpu_name(idx)
         if name:
             dev = f"cuda:{idx} ({name})"
-    return f"{cpu_model()} x{os.cpu_count()} cores; torch device {dev}"
+    return f"{cpu_string()}; torch device {dev}"
 
 
 def versions() -> dict[str, str | None]:

@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 from pipeline import contracts
 from pipeline.config import ConfigError, DataError, run_stage
-from pipeline.env import cpu_model
+from pipeline.env import cpu_string
 from pipeline.frontend_config import make_frontend, online_kinds, stream_id
 from pipeline.io import atomic_imwrite, atomic_write_json
 
@@ -123,7 +123,7 @@ def run(cfg: DictConfig, mode: str | None = None) -> dict[str, Any]:
                 contracts.write_dataset_yaml(tmp / kind, [SPLIT])
                 atomic_write_json(contracts.online_stats_path(tmp / kind), st)
             contracts.update_timing(cfg.train.timing_dir, f"online_masks_{m}", "online_masks",
-                                    {"mode": m, "frontend_ms": timing, "hardware": f"{cpu_model()} x{os.cpu_count()} cores"})
+                                    {"mode": m, "frontend_ms": timing, "hardware": cpu_string()})
             final = root / m
             if final.exists():
                 shutil.rmtree(final)

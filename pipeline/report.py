@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping, Sequence
 from pipeline import contracts, paper
 from pipeline.config import run_stage
 from pipeline.io import atomic_write_text
-from pipeline.results import Entry, load_entries, load_latency, num, run_context
+from pipeline.results import Entry, load_entries, load_latency, num, run_context, timing_section
 
 log = logging.getLogger("pipeline.report")
 
@@ -441,20 +441,6 @@ TRACK_LABELS = {"bytetrack": "ByteTrack", "botsort_own_gmc": "BoT-SORT, its own 
                 "botsort": "BoT-SORT, our homography H(t, t-1)"}
 
 
-def _track_timing(cfg: Any, variant: str, tracker: str) -> dict[str, Any]:
-    """The ``track`` section of a track stage's timing record (empty when missing or unreadable)."""
-    import json
-
-    from pipeline import contracts
-
-    f = contracts.timing_path(cfg.train.timing_dir, f"track_{variant}_{tracker}")
-    try:
-        return dict(json.loads(f.read_text()).get("track") or {}) if f.is_file() else {}
-    except (OSError, ValueError, AttributeError) as exc:
-        log.warning("%s: unreadable (%s); the tracking ms are left out", f, exc)
-        return {}
-
-
 def table_tracking(cfg: Any) -> str:
     """Tracking (beyond the paper): one row per detector (rgb, dual_mga) and tracker, from the track stage's files
     (``contracts.track_metrics_path`` / ``track_info_path``), each row saying why when it has no numbers."""
@@ -486,7 +472,7 @@ def table_tracking(cfg: Any) -> str:
                 rows.append(label + [f"*stale: {ipath} is from profile `{info.get('profile')}`; run `dvc repro "
                                      f"track@{v}-{trk}`*"] + [""] * (len(header) - 3))
                 continue
-            ms = _track_timing(cfg, v, trk)  # this machine's, for display (not a DVC output)
+            ms = timing_section(cfg, f"track_{v}_{trk}", "track", "tracking ms")
             fe = num(ms.get("frontend_ms")) if num(m.get("frontend_for_tracker")) else None
             rows.append(label + [_pct(m, "hota"), _pct(m, "mota"), _pct(m, "idf1"), str(m.get("id_switches", "–")),
                                  _fmt(num(ms.get("tracker_ms")), 2), _fmt(fe, 2) if fe is not None else "–",

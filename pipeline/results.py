@@ -61,12 +61,7 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
         except (OSError, json.JSONDecodeError) as exc:
             return None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{run}`"
     m = {**docs[1], **docs[0]}
-    timing = contracts.timing_path(cfg.train.timing_dir, run)  # hardware, speed_ms (machine-dependent, optional)
-    if timing.is_file():
-        try:
-            m.update(json.loads(timing.read_text()).get("evaluate") or {})
-        except (OSError, json.JSONDecodeError) as exc:
-            log.warning("%s: unreadable (%s); the run's timings are left out", timing, exc)
+    m.update(timing_section(cfg, run, "evaluate", "run's timings"))  # hardware, speed_ms (machine-dependent)
     for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
         online = contracts.online_metrics_path(mdir, run, str(mode))
         if online.is_file():
@@ -75,7 +70,7 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
             except (OSError, json.JSONDecodeError) as exc:
                 log.warning("%s: unreadable (%s); the online-mask row is left out", online, exc)
                 continue
-            ms = _frontend_ms(cfg, str(mode))  # this machine's timing, for display (not in the DVC output)
+            ms = num(timing_section(cfg, f"online_masks_{mode}", "online_masks", "front end's ms").get("frontend_ms"))
             if ms is not None:
                 m[f"frontend_ms_online_{mode}"] = ms
     if str(m.get("profile")) != str(cfg.profile):
@@ -84,15 +79,18 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
     return m, ""
 
 
-def _frontend_ms(cfg: Any, mode: str) -> float | None:
-    """Mean ms per frame of the online front end of ``mode``, from the online_masks stage's timing record (None when
-    it is missing or unreadable: a timing is informative only)."""
-    f = contracts.timing_path(cfg.train.timing_dir, f"online_masks_{mode}")
+def timing_section(cfg: Any, name: str, section: str, what: str = "timings") -> dict[str, Any]:
+    """Section ``section`` of the timing record ``<train.timing_dir>/<name>.json``: this machine's seconds, for
+    display only (not a DVC output). Empty when the record is missing; a warning naming ``what`` is left out when it
+    is unreadable, since a timing is informative only."""
+    f = contracts.timing_path(cfg.train.timing_dir, name)
+    if not f.is_file():
+        return {}
     try:
-        return num(json.loads(f.read_text())["online_masks"]["frontend_ms"]) if f.is_file() else None
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        log.warning("%s: unreadable (%s); the front end's ms are left out", f, exc)
-        return None
+        return dict(json.loads(f.read_text()).get(section) or {})
+    except (OSError, ValueError, AttributeError, TypeError) as exc:
+        log.warning("%s: unreadable (%s); the %s are left out", f, exc, what)
+        return {}
 
 
 def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:

@@ -221,3 +221,16 @@ def test_mask_quality_table(tmp_path, smoke_cfg):
     assert "| `dual`, online, long mode `cascade` | val |" in md
     f.write_text("{}")
     assert "unreadable" in (run(cfg, out_dir=tmp_path)["tables"]).read_text()
+
+
+def test_timing_section_reads_one_section_and_warns_on_an_unreadable_record(smoke_cfg, caplog):
+    from pipeline.results import timing_section
+
+    cfg = smoke_cfg
+    contracts.update_timing(cfg.train.timing_dir, "track_rgb_bytetrack", "track", {"tracker_ms": 0.5})
+    assert timing_section(cfg, "track_rgb_bytetrack", "track") == {"tracker_ms": 0.5}
+    assert timing_section(cfg, "track_rgb_bytetrack", "evaluate") == {}  # another section: empty
+    assert timing_section(cfg, "no_such_run", "track") == {} and not caplog.records  # missing: empty, silent
+    contracts.timing_path(cfg.train.timing_dir, "broken").write_text("{not json")
+    assert timing_section(cfg, "broken", "track", "tracking ms") == {}
+    assert "broken.json: unreadable" in caplog.text and "tracking ms are left out" in caplog.text
