@@ -650,6 +650,7 @@ stages:
       - evaluate.motion_state_dir
       - evaluate.online_modes
       - evaluate.online_variants   # an asymmetric table per online variant
+      - evaluate.reference_metrics_dir  # null here; a profile that names one runs its report by hand
       - evaluate.summary_dir
       - evaluate.weights
       - export.latency_dir

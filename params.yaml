@@ -298,6 +298,7 @@ evaluate:
   max_det: 1000
   metrics_dir: reports/metrics
   summary_dir: reports/metrics
+  reference_metrics_dir: null
   crosscheck_tol: 0.01
   ignore_overlap: 0.5
   motion_state_dir: data/motion_state

@@ -25,7 +25,8 @@ from typing import Any, Callable, Mapping, Sequence
 from pipeline import contracts, paper
 from pipeline.config import run_stage
 from pipeline.io import atomic_write_text
-from pipeline.results import Entry, load_entries, load_latency, num, run_context, timing_section
+from pipeline.results import (Entry, load_entries, load_latency, num, reference_context, reference_difference,
+                              run_context, timing_section)
 
 log = logging.getLogger("pipeline.report")
 
@@ -59,14 +60,19 @@ def _stat(e: Entry, key: str) -> str:
 def _delta(e: Entry, key: str, base: Entry | None) -> str:
     """The paired difference to rgb over seeds with its 95 % interval (summarize), and whether it is shown."""
     d = (e.summary or {}).get(f"delta_{key}_vs_rgb")
-    if d and d.get("ci95"):
+    if d:
+        return _paired(d)
+    v, b = num((e.metrics or {}).get(key)), num((base.metrics or {}).get(key)) if base is not None and base.ok else None
+    return "–" if v is None or b is None else f"{100 * (v - b):+.1f} (seed 0 only)"
+
+
+def _paired(d: Mapping[str, Any]) -> str:
+    """A paired difference (summarize's record) as ``+x.x [lo, hi] shown|not shown``, in points."""
+    if d.get("ci95"):
         lo, hi = d["ci95"]
         verdict = "**shown**" if d["shown"] else "not shown"
         return f"{100 * d['mean']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}] {verdict}"
-    if d:
-        return f"{100 * d['mean']:+.1f} (1 seed: no interval)"
-    v, b = num((e.metrics or {}).get(key)), num((base.metrics or {}).get(key)) if base is not None and base.ok else None
-    return "–" if v is None or b is None else f"{100 * (v - b):+.1f} (seed 0 only)"
+    return f"{100 * d['mean']:+.1f} (1 seed: no interval)"
 
 
 CONTROL_NOTE = " (control: ceiling, not deployable)"
@@ -211,6 +217,42 @@ def table_power(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
                          _fmt(None if d.get("sd") is None else 100 * d["sd"]),
                          _fmt(None if d.get("half_width") is None else 100 * d["half_width"]),
                          cap(need.get("0.02")), cap(need.get("0.04"))])
+    return _table(header, rows)
+
+
+REFERENCE_KEYS = (("map50", "class-aware mAP50"), ("map50_moving", "class-aware mAP50, moving boxes"),
+                  ("map50_static", "class-aware mAP50, static boxes"),
+                  ("map50_agnostic_moving", "class-agnostic AP50, moving boxes"))
+
+
+def table_reference(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """This profile beside the reference profile (``evaluate.reference_metrics_dir``) on the same seeds: per variant
+    and endpoint the mean and the paired difference to rgb with its SD, here and there (the budget's 3x beside the
+    demo's 1x)."""
+    ref = reference_context(cfg)
+    here = f"`{cfg.profile}` ({cfg.train.epochs} epochs)"
+    there = f"`{ref.get('profile', cfg.evaluate.reference_metrics_dir)}` ({ref.get('epochs', '?')} epochs)"
+    header = ["variant", "endpoint", "seeds", f"mean, {here}", f"mean, {there}", f"Δ vs rgb, {here} [95 % CI]",
+              "paired SD", f"Δ vs rgb, {there}, same seeds [95 % CI]", "paired SD"]
+    sd = lambda d: _fmt(None if not d or d.get("sd") is None else 100 * d["sd"])  # noqa: E731
+    rows = []
+    for name in names:
+        e = entries.get(name)
+        if e is None:
+            continue
+        if not e.ok:
+            rows.append(_missing_row(_name(name, e), e.why, len(header)))
+            continue
+        for key, label in REFERENCE_KEYS:
+            r = reference_difference(cfg, name, key)
+            mine = (e.summary or {}).get(f"delta_{key}_vs_rgb")
+            mean = ((e.summary or {}).get(key) or {}).get("mean")
+            seeds = ", ".join(str(s) for s in (e.summary or {}).get("seeds", []))
+            theirs = ("(baseline)" if name == "rgb" else _paired(r.delta)) if r.mean is not None else f"*{r.why}*"
+            rows.append([_name(name, e), label, seeds, _fmt(None if mean is None else 100 * mean),
+                         _fmt(None if r.mean is None else 100 * r.mean),
+                         "(baseline)" if name == "rgb" else _delta(e, key, entries.get("rgb")), sd(mine),
+                         theirs, sd(r.delta)])
     return _table(header, rows)
 
 
@@ -504,6 +546,12 @@ def render_tables(cfg: Any, entries: Mapping[str, Entry], latency: Sequence[Mapp
         "(a mean difference smaller than this cannot be shown), and the seeds that a half-width of 2 and of 4 points "
         "would need if the SD stayed the same (t interval). The paper claims +4.1 mAP50 for its full model.",
         "", table_power(entries, configured), "",
+        *(["## Beside the reference profile (same runs, other schedule)",
+           "", header_line(ctx), "",
+           f"The same variants and seeds in `{cfg.evaluate.reference_metrics_dir}` "
+           "(`evaluate.reference_metrics_dir`): the means over the seeds listed, and the differences to rgb paired by "
+           "seed with Student's t 95 % interval, here and there.",
+           "", table_reference(cfg, entries, configured), ""] if cfg.evaluate.get("reference_metrics_dir") else []),
         "## Table I: comparison with representative detectors",
         "", header_line(ctx), "",
         "GFLOPs are counted at 640 x 640 with the real input channels and the MGA path "

@@ -114,6 +114,67 @@ def load_entries(cfg: Any, names: Sequence[str]) -> dict[str, Entry]:
     return out
 
 
+@dataclass
+class Reference:
+    """One variant and endpoint in the reference profile (``evaluate.reference_metrics_dir``), on the seeds this
+    profile pairs to rgb: its mean, its paired difference to rgb (summarize's record), or why there are none."""
+
+    mean: float | None
+    delta: dict[str, Any] | None
+    why: str = ""
+
+
+def reference_context(cfg: Any) -> dict[str, Any]:
+    """Profile and epochs of the reference profile's seed-0 rgb run (its info file; empty when unreadable)."""
+    ref = cfg.evaluate.get("reference_metrics_dir")
+    f = contracts.info_path(ref, "rgb") if ref else None
+    try:
+        return dict(json.loads(f.read_text())) if f is not None and f.is_file() else {}
+    except (OSError, ValueError, TypeError) as exc:
+        log.warning("%s: unreadable (%s); the reference profile is left unnamed", f, exc)
+        return {}
+
+
+def reference_difference(cfg: Any, name: str, key: str, baseline: str = "rgb") -> Reference:
+    """``key`` of variant ``name`` in the reference profile's metrics, read under this profile's run names (the
+    reference must use the same names for the same variant and seed: the budget and the demo do), over the seeds
+    where this profile has both ``name`` and ``baseline``; the difference is paired by seed with summarize's
+    t interval."""
+    from pipeline.config import runs_of
+    from pipeline.summarize import paired_difference
+
+    ref = cfg.evaluate.get("reference_metrics_dir")
+    if not ref:
+        return Reference(None, None, "no reference profile (evaluate.reference_metrics_dir is null)")
+
+    def value(run_name: str, variant: str) -> float:
+        mf, inf = contracts.metrics_path(ref, run_name), contracts.info_path(ref, run_name)
+        try:
+            m, info = json.loads(mf.read_text()), json.loads(inf.read_text())
+        except (OSError, ValueError) as exc:
+            raise LookupError(f"missing in the reference: {mf} ({exc.__class__.__name__})") from None
+        if str(info.get("variant")) != variant:
+            raise LookupError(f"{inf} is of variant `{info.get('variant')}`, not `{variant}`")
+        v = num(m.get(key))
+        if v is None:
+            raise LookupError(f"{mf} has no `{key}`")
+        return v
+
+    base = {r.seed: r.name for r in runs_of(cfg, baseline)}
+    runs = [r for r in sorted(runs_of(cfg, name), key=lambda r: r.seed) if r.seed in base]
+    if not runs:
+        return Reference(None, None, f"no run of `{name}` paired to `{baseline}` in this profile")
+    try:
+        vals = [value(r.name, name) for r in runs]
+        base_vals = [value(base[r.seed], baseline) for r in runs]
+    except LookupError as exc:
+        return Reference(None, None, str(exc))
+    mean = float(np.mean(vals))
+    if name == baseline:
+        return Reference(mean, None)
+    return Reference(mean, paired_difference([a - b for a, b in zip(vals, base_vals)]))
+
+
 def num(v: Any) -> float | None:
     if isinstance(v, Mapping):
         for k in ("mean_ms", "mean", "median", "value", "ms"):  # the paper reports averages

@@ -156,6 +156,7 @@ class EvaluateConf:
     max_det: int = MISSING
     metrics_dir: str = MISSING
     summary_dir: str = MISSING
+    reference_metrics_dir: Optional[str] = None
     crosscheck_tol: float = MISSING
     ignore_overlap: float = MISSING
     motion_state_dir: str = MISSING

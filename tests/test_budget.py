@@ -23,7 +23,9 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
     assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.cpu_threads", "train.out_dir",
                       "train.timing_dir", "evaluate.metrics_dir", "evaluate.summary_dir", "export.latency_dir",
-                      "evaluate.online_variants"}  # only the budget's own MGA row
+                      "evaluate.online_variants",  # only the budget's own MGA row
+                      "evaluate.reference_metrics_dir"}  # its report shows the demo's same runs (1x) beside its own
+    assert budget["evaluate.reference_metrics_dir"] == demo["evaluate.metrics_dir"]
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
     assert budget["train.close_mosaic"] == 3 * demo["train.close_mosaic"]

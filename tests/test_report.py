@@ -234,3 +234,40 @@ def test_timing_section_reads_one_section_and_warns_on_an_unreadable_record(smok
     contracts.timing_path(cfg.train.timing_dir, "broken").write_text("{not json")
     assert timing_section(cfg, "broken", "track", "tracking ms") == {}
     assert "broken.json: unreadable" in caplog.text and "tracking ms are left out" in caplog.text
+
+
+def test_reference_table_pairs_the_same_seeds_in_another_profiles_metrics(tmp_path, smoke_cfg):
+    """The budget's report: this profile's means and paired differences beside the reference profile's (the demo's)
+    on the same runs; the numbers below are computed by hand."""
+    from pipeline.summarize import run as summarize
+
+    cfg = smoke_cfg
+    cfg.ablation.runs = {k: cfg.ablation.runs[k] for k in ("rgb", "rgb_s1", "dual_mga", "dual_mga_s1")}
+    keys = {k: 0.4 for k in ("map50_moving", "map50_static", *contracts.AGNOSTIC_KEYS)}
+    here = {"rgb": 0.50, "rgb_s1": 0.52, "dual_mga": 0.55, "dual_mga_s1": 0.53}  # deltas +5, +1: mean +3.0
+    there = {"rgb": 0.30, "rgb_s1": 0.34, "dual_mga": 0.31, "dual_mga_s1": 0.32}  # deltas +1, -2: mean -0.5
+    variant = lambda run: run.split("_s")[0]  # noqa: E731
+    write_metrics(cfg, {r: fake_metrics(variant(r), v, **keys) for r, v in here.items()})
+    ref = tmp_path / "reference"
+    ref_cfg = cfg.copy()
+    ref_cfg.evaluate.metrics_dir = str(ref)
+    write_metrics(ref_cfg, {r: fake_metrics(variant(r), v, profile="demo", epochs=20, **keys) for r, v in there.items()})
+    summarize(cfg)
+
+    assert "Beside the reference profile" not in run(cfg, out_dir=tmp_path / "none")["tables"].read_text()
+    cfg.evaluate.reference_metrics_dir = str(ref)
+    md = run(cfg, out_dir=tmp_path)["tables"].read_text()
+    section = md.split("## Beside the reference profile")[1].split("\n## ")[0]
+    assert "`demo` (20 epochs)" in section and "`smoke` (1 epochs)" in section
+    ours = next(ln for ln in section.splitlines() if ln.startswith("| `dual_mga`") and "| class-aware mAP50 |" in ln)
+    cells = [c.strip() for c in ours.strip("|").split("|")]
+    assert cells[2:5] == ["0, 1", "54.0", "31.5"]
+    assert cells[5].startswith("+3.0 [") and cells[6] == "2.8"  # SD of (+5, +1)
+    assert cells[7].startswith("-0.5 [") and cells[8] == "2.1"  # SD of (+1, -2)
+    base = next(ln for ln in section.splitlines() if ln.startswith("| `rgb`") and "| class-aware mAP50 |" in ln)
+    assert "| 51.0 | 32.0 | (baseline) |" in base
+
+    # a reference run of another variant under the same name is refused in its row, not paired
+    contracts.info_path(ref, "dual_mga_s1").write_text(json.dumps({"variant": "rgb"}))
+    md = run(cfg, out_dir=tmp_path)["tables"].read_text()
+    assert "dual_mga_s1.json is of variant `rgb`, not `dual_mga`" in md

@@ -5,6 +5,7 @@ iou: 0.7                       # (float) NMS IoU threshold
 max_det: 1000                  # (int) detections kept per image (also the COCO maxDets); explicit: VisDrone frames are dense
 metrics_dir: reports/metrics   # (str) <metrics_dir>/<variant>.json, info/, pr/, detections/, online/
 summary_dir: ${evaluate.metrics_dir}  # (str) summarize's summary.json and map50.json (a profile that reads the demo's run files but summarizes its own run list puts them apart)
+reference_metrics_dir: null    # (str|null) report: another profile's metrics_dir holding the same run names (same variants and seeds), shown beside this profile's on the same seeds (the budget names the demo's: 3x beside 1x); null = no such table
 crosscheck_tol: 0.01           # (float) max |ultralytics - faster-coco-eval| mAP (fraction) accepted by the cross-check
 ignore_overlap: 0.5            # (float) coco_*_ignore: drop GT and detections with more than this area fraction in ignored regions
 motion_state_dir: data/motion_state  # (str) motion_state output: <dir>/<split>.json, one state per label row

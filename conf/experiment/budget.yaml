@@ -20,6 +20,7 @@ track:                         # (dict) the demo's tracking window (the budget c
   max_frames: 60               # (int) as the demo: frames 1-60 of each val sequence
 evaluate:                      # (dict) outputs apart from the demo's
   metrics_dir: reports/budget/metrics  # (str) metrics, info, summary of the budget runs
+  reference_metrics_dir: reports/metrics  # (str) the demo's run files: its report shows the same runs at 1x beside these at 3x
   online_variants: [dual_mga]  # (list[str]) the budget's one deployable MGA row (dual_mga_hull is not among its runs)
 export:                        # (dict) no latency of its own: the budget report's latency section says so
   latency_dir: reports/budget/latency  # (str) never written by the budget commands
