@@ -238,7 +238,7 @@ def table_reference(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]
     rows = []
     for name in names:
         e = entries.get(name)
-        if e is None:
+        if e is None or not e.runs:  # a variant this profile does not train has no row here
             continue
         if not e.ok:
             rows.append(_missing_row(_name(name, e), e.why, len(header)))

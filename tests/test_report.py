@@ -266,6 +266,7 @@ def test_reference_table_pairs_the_same_seeds_in_another_profiles_metrics(tmp_pa
     assert cells[7].startswith("-0.5 [") and cells[8] == "2.1"  # SD of (+1, -2)
     base = next(ln for ln in section.splitlines() if ln.startswith("| `rgb`") and "| class-aware mAP50 |" in ln)
     assert "| 51.0 | 32.0 | (baseline) |" in base
+    assert "`dual_concat`" not in section  # not trained in this profile: no row
 
     # a reference run of another variant under the same name is refused in its row, not paired
     contracts.info_path(ref, "dual_mga_s1").write_text(json.dumps({"variant": "rgb"}))
