@@ -339,6 +339,7 @@ stages:
       - pipeline/contracts.py
       - pipeline/io.py
       - pipeline/schema.py
+      - pipeline/stats.py
       - pipeline/summarize.py
       - ${evaluate.metrics_dir}/info   # written with each run's metrics (DVC links summarize after every evaluate)
     params:
@@ -640,6 +641,7 @@ stages:
       - pipeline/report.py
       - pipeline/results.py
       - pipeline/schema.py
+      - pipeline/stats.py
       - ${evaluate.metrics_dir} # every evaluate@<variant> file (DVC links the stages through it)
       - ${export.latency_dir}/records.json  # which latency records exist (their numbers are read for display only)
     params:
@@ -684,6 +686,7 @@ stages:
       - pipeline/results.py
       - pipeline/schema.py
       - pipeline/scoring.py
+      - pipeline/stats.py
       - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames
       - ${train.out_dir}        # results.csv (training curves), data.yaml of dual_mga (its val images)
       - ${data.interim_dir}     # val manifest (mask figure frame)

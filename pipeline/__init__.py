@@ -46,6 +46,7 @@ Libraries:
 - ``scene``: the synthetic video generator (pure functions, no files).
 - ``schema``: the typed schema of params.yaml, every key of conf/ with its type.
 - ``scoring``: COCO mAP, ignored regions, AP split by motion state, class-agnostic AP, mask coverage, on plain arrays.
+- ``stats``: paired statistics over seeds: mean and SD, the t interval of a paired difference, seeds needed.
 - ``timing``: one definition of median / p95 / mean of per-frame timings.
 - ``visdrone``: the VisDrone-VID / VisDrone-MOT annotation format and its drop rules.
 - ``motion``: (package) motion cues as pure array functions: SIFT/ORB, RANSAC, the dual-interval masks.

@@ -141,7 +141,7 @@ def reference_difference(cfg: Any, name: str, key: str, baseline: str = "rgb") -
     where this profile has both ``name`` and ``baseline``; the difference is paired by seed with summarize's
     t interval."""
     from pipeline.config import runs_of
-    from pipeline.summarize import paired_difference
+    from pipeline.stats import paired_difference
 
     ref = cfg.evaluate.get("reference_metrics_dir")
     if not ref:

@@ -7,7 +7,8 @@ import math
 import pytest
 
 from pipeline import contracts
-from pipeline.summarize import paired_difference, run, spread
+from pipeline.stats import paired_difference, spread
+from pipeline.summarize import run
 
 
 def test_spread_and_paired_interval_by_hand():
