@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping, Sequence
 from pipeline import contracts, paper
 from pipeline.config import run_stage
 from pipeline.io import atomic_write_text
-from pipeline.results import (Entry, load_entries, load_latency, num, reference_context, reference_difference,
+from pipeline.results import (Entry, load_entries, load_latency, num, reference_context, reference_differences,
                               run_context, timing_section)
 
 log = logging.getLogger("pipeline.report")
@@ -243,8 +243,9 @@ def table_reference(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]
         if not e.ok:
             rows.append(_missing_row(_name(name, e), e.why, len(header)))
             continue
+        refs = reference_differences(cfg, name, [k for k, _ in REFERENCE_KEYS])
         for key, label in REFERENCE_KEYS:
-            r = reference_difference(cfg, name, key)
+            r = refs[key]
             mine = (e.summary or {}).get(f"delta_{key}_vs_rgb")
             mean = ((e.summary or {}).get(key) or {}).get("mean")
             seeds = ", ".join(str(s) for s in (e.summary or {}).get("seeds", []))

@@ -49,9 +49,8 @@ def load_summary(cfg: Any) -> dict[str, Any]:
         return {}
 
 
-def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
-    """(metrics merged with info and online scores, "") of one run, or (None, why)."""
-    mdir = cfg.evaluate.metrics_dir
+def run_files(mdir: str | Path, run: str) -> tuple[dict[str, Any] | None, str]:
+    """(the run's metrics merged with its info, "") from the metrics folder ``mdir``, or (None, why)."""
     docs = []
     for f in (contracts.metrics_path(mdir, run), contracts.info_path(mdir, run)):
         if not f.is_file():
@@ -60,7 +59,15 @@ def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
             docs.append(json.loads(f.read_text()))
         except (OSError, json.JSONDecodeError) as exc:
             return None, f"unreadable {f} ({exc}): run `dvc repro evaluate@{run}`"
-    m = {**docs[1], **docs[0]}
+    return {**docs[1], **docs[0]}, ""
+
+
+def load_run(cfg: Any, run: str) -> tuple[dict[str, Any] | None, str]:
+    """(metrics merged with info and online scores, "") of one run, or (None, why)."""
+    mdir = cfg.evaluate.metrics_dir
+    m, why = run_files(mdir, run)
+    if m is None:
+        return None, why
     m.update(timing_section(cfg, run, "evaluate", "run's timings"))  # hardware, speed_ms (machine-dependent)
     for mode in cfg.evaluate.online_modes:  # online-mask scores, as `<key>_online_<mode>`
         online = contracts.online_metrics_path(mdir, run, str(mode))
@@ -125,54 +132,51 @@ class Reference:
 
 
 def reference_context(cfg: Any) -> dict[str, Any]:
-    """Profile and epochs of the reference profile's seed-0 rgb run (its info file; empty when unreadable)."""
+    """Profile, epochs and the rest of the reference profile's seed-0 rgb run (empty when it cannot be read)."""
     ref = cfg.evaluate.get("reference_metrics_dir")
-    f = contracts.info_path(ref, "rgb") if ref else None
-    try:
-        return dict(json.loads(f.read_text())) if f is not None and f.is_file() else {}
-    except (OSError, ValueError, TypeError) as exc:
-        log.warning("%s: unreadable (%s); the reference profile is left unnamed", f, exc)
+    if not ref:
         return {}
+    m, why = run_files(ref, "rgb")
+    if m is None:
+        log.warning("reference `%s`: %s; the reference profile is left unnamed", ref, why)
+    return m or {}
 
 
-def reference_difference(cfg: Any, name: str, key: str, baseline: str = "rgb") -> Reference:
-    """``key`` of variant ``name`` in the reference profile's metrics, read under this profile's run names (the
-    reference must use the same names for the same variant and seed: the budget and the demo do), over the seeds
-    where this profile has both ``name`` and ``baseline``; the difference is paired by seed with summarize's
-    t interval."""
+def reference_differences(cfg: Any, name: str, keys: Sequence[str], baseline: str = "rgb") -> dict[str, Reference]:
+    """Each of ``keys`` of variant ``name`` in the reference profile's metrics, read under this profile's run names
+    (the reference must use the same names for the same variant and seed: the budget and the demo do), over the
+    seeds where this profile has both ``name`` and ``baseline``; the differences are paired by seed with
+    summarize's t interval. Every run file is read once."""
     from pipeline.config import runs_of
     from pipeline.stats import paired_difference
 
     ref = cfg.evaluate.get("reference_metrics_dir")
+    none = lambda why: {k: Reference(None, None, why) for k in keys}  # noqa: E731
     if not ref:
-        return Reference(None, None, "no reference profile (evaluate.reference_metrics_dir is null)")
-
-    def value(run_name: str, variant: str) -> float:
-        mf, inf = contracts.metrics_path(ref, run_name), contracts.info_path(ref, run_name)
-        try:
-            m, info = json.loads(mf.read_text()), json.loads(inf.read_text())
-        except (OSError, ValueError) as exc:
-            raise LookupError(f"missing in the reference: {mf} ({exc.__class__.__name__})") from None
-        if str(info.get("variant")) != variant:
-            raise LookupError(f"{inf} is of variant `{info.get('variant')}`, not `{variant}`")
-        v = num(m.get(key))
-        if v is None:
-            raise LookupError(f"{mf} has no `{key}`")
-        return v
-
+        return none("no reference profile (evaluate.reference_metrics_dir is null)")
     base = {r.seed: r.name for r in runs_of(cfg, baseline)}
     runs = [r for r in sorted(runs_of(cfg, name), key=lambda r: r.seed) if r.seed in base]
     if not runs:
-        return Reference(None, None, f"no run of `{name}` paired to `{baseline}` in this profile")
-    try:
-        vals = [value(r.name, name) for r in runs]
-        base_vals = [value(base[r.seed], baseline) for r in runs]
-    except LookupError as exc:
-        return Reference(None, None, str(exc))
-    mean = float(np.mean(vals))
-    if name == baseline:
-        return Reference(mean, None)
-    return Reference(mean, paired_difference([a - b for a, b in zip(vals, base_vals)]))
+        return none(f"no run of `{name}` paired to `{baseline}` in this profile")
+    docs: dict[str, dict[str, Any]] = {}
+    for run_name, variant in [(r.name, name) for r in runs] + [(base[r.seed], baseline) for r in runs]:
+        m, why = run_files(ref, run_name)
+        if m is None:
+            return none(f"in the reference `{ref}`: {why}")
+        if str(m.get("variant")) != variant:
+            return none(f"{contracts.info_path(ref, run_name)} is of variant `{m.get('variant')}`, not `{variant}`")
+        docs[run_name] = m
+    out: dict[str, Reference] = {}
+    for key in keys:
+        vals = [num(docs[r.name].get(key)) for r in runs]
+        base_vals = [num(docs[base[r.seed]].get(key)) for r in runs]
+        if any(v is None for v in vals + base_vals):
+            out[key] = Reference(None, None, f"a run in `{ref}` has no `{key}`")
+        elif name == baseline:
+            out[key] = Reference(float(np.mean(vals)), None)
+        else:
+            out[key] = Reference(float(np.mean(vals)), paired_difference([a - b for a, b in zip(vals, base_vals)]))
+    return out
 
 
 def num(v: Any) -> float | None:
