@@ -21,7 +21,7 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     demo = _flat(OmegaConf.to_container(composed("experiment=demo"), resolve=True))
     budget = _flat(OmegaConf.to_container(composed("experiment=budget"), resolve=True))
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
-    assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.cpu_threads", "train.out_dir",
+    assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.out_dir",
                       "train.timing_dir", "evaluate.metrics_dir", "evaluate.summary_dir", "export.latency_dir",
                       "evaluate.online_variants",  # only the budget's own MGA row
                       "evaluate.reference_metrics_dir"}  # its report shows the demo's same runs (1x) beside its own
@@ -29,7 +29,7 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
     assert budget["train.close_mosaic"] == 3 * demo["train.close_mosaic"]
-    assert budget["train.cpu_threads"] == 1  # two runs side by side (the faster schedule of the pair benchmark)
+    assert budget["train.cpu_threads"] == demo["train.cpu_threads"] == 1  # two runs side by side (the pair benchmark's faster schedule)
     # the key rows, 3 seeds each, paired to rgb by seed
     rows = {}
     for r, v in budget["ablation.runs"].items():
