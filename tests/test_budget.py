@@ -74,11 +74,14 @@ def test_default_repro_stays_within_its_step_budget_and_the_rows_add_only_runs()
         seeds.setdefault(v["variant"], set()).add(v["seed"])
     for name in ("rgb", "dual_mga", "dual_mga_hull", "dual_mga_oracle"):
         assert seeds[name] == {0, 1, 2, 3, 4}, name
-    # the rows composition: the demo's runs and more, nothing else trained differently; its summary apart
+    # the rows composition: the demo's runs and more, nothing else trained differently but the thread count its
+    # runs were made with (every core, before the demo moved to one thread per run); its summary apart
     rows = _flat(OmegaConf.to_container(composed("experiment=demo_rows"), resolve=True))
     flat = _flat(demo)
     differ = {k for k in flat.keys() | rows.keys() if flat.get(k) != rows.get(k)}
-    assert differ == {"ablation.runs", "train.out_dir", "evaluate.summary_dir", "evaluate.online_variants"}
+    assert differ == {"ablation.runs", "train.out_dir", "evaluate.summary_dir", "evaluate.online_variants",
+                      "train.cpu_threads"}
+    assert rows["train.cpu_threads"] == 0 and flat["train.cpu_threads"] == 1
     assert demo["ablation"]["runs"].items() <= rows["ablation.runs"].items()
     extra = [v for r, v in rows["ablation.runs"].items() if r not in demo["ablation"]["runs"]]
     assert all(seeds.get(v["variant"]) for v in extra)  # every variant has its seed 0 in the demo
