@@ -290,6 +290,7 @@ stages:
         - pipeline/yolo/yolov8n-mga.yaml
         - ${train.out_dir}/${key}/weights/${evaluate.weights}.pt
         - ${train.out_dir}/${key}/data.yaml
+        - ${train.out_dir}/${key}/results.csv   # the training curves, copied to curves/<run>.csv
         - ${data.packed_dir}/${item.mask}  # the run's packed set (val images and labels)
         - ${data.interim_dir}   # val manifest, ignored.json (coco_*_ignore)
         - ${evaluate.motion_state_dir}
@@ -323,13 +324,15 @@ stages:
             cache: false
             x: recall
             y: precision
-            title: PR curve at IoU 0.5 (class mean)
+            title: PR curve at IoU 0.5 (class mean), ${key}
       outs:  # the run's numbers (not a DVC metric: summarize's map50.json is), what they are about, detections
         - ${evaluate.metrics_dir}/${key}.json:
             cache: false
         - ${evaluate.metrics_dir}/info/${key}.json:
             cache: false
         - ${evaluate.metrics_dir}/detections/${key}.json:
+            cache: false
+        - ${evaluate.metrics_dir}/curves/${key}.csv:   # in git: the top-level training-curve plots read it
             cache: false
 
   summarize:  # every variant over its seeds, paired differences to rgb with 95 % intervals
@@ -687,14 +690,14 @@ stages:
       - pipeline/schema.py
       - pipeline/scoring.py
       - pipeline/stats.py
-      - ${evaluate.metrics_dir} # PR curves, detections of the qualitative frames
-      - ${train.out_dir}        # results.csv (training curves), data.yaml of dual_mga (its val images)
+      - ${evaluate.metrics_dir} # PR curves, training curves, detections of the qualitative frames
       - ${data.interim_dir}     # val manifest (mask figure frame)
       - ${masks.out_dir}        # val masks of every kind (Fig. 3)
       - ${data.packed_dir}/dual # val images (Fig. 4)
     params:
       - ablation
       - data.interim_dir
+      - data.packed_dir
       - data.raw_dir
       - data.source
       - evaluate.metrics_dir
@@ -712,7 +715,6 @@ stages:
       - train.epochs
       - train.imgsz
       - train.nbs
-      - train.out_dir
     outs:
       - reports/figures:
           cache: false
@@ -729,56 +731,57 @@ plots:
         reports/metrics/pr/dual_mga.json: precision
 
 # The training curves, one chart per metric, every variant's seed-0 run overlaid (the legend names each run's file:
-# models/<run>/results.csv). `dvc plots show` renders them offline (reports/figures has the same as PNG).
+# reports/metrics/curves/<run>.csv, evaluate's copy of models/<run>/results.csv, in git). `dvc plots show` renders
+# them offline (reports/figures has the same as PNG).
   - train_box_loss:
       template: linear
       title: "training box loss per epoch (seed-0 runs)"
       x: epoch
       y:
-        models/rgb/results.csv: train/box_loss
-        models/dual_concat/results.csv: train/box_loss
-        models/short_mga/results.csv: train/box_loss
-        models/long_mga/results.csv: train/box_loss
-        models/dual_mga/results.csv: train/box_loss
-        models/dual_mga_uniform_pad/results.csv: train/box_loss
-        models/dual_mga_oracle/results.csv: train/box_loss
-        models/dual_mga_hull/results.csv: train/box_loss
+        reports/metrics/curves/rgb.csv: train/box_loss
+        reports/metrics/curves/dual_concat.csv: train/box_loss
+        reports/metrics/curves/short_mga.csv: train/box_loss
+        reports/metrics/curves/long_mga.csv: train/box_loss
+        reports/metrics/curves/dual_mga.csv: train/box_loss
+        reports/metrics/curves/dual_mga_uniform_pad.csv: train/box_loss
+        reports/metrics/curves/dual_mga_oracle.csv: train/box_loss
+        reports/metrics/curves/dual_mga_hull.csv: train/box_loss
   - train_cls_loss:
       template: linear
       title: "training classification loss per epoch (seed-0 runs)"
       x: epoch
       y:
-        models/rgb/results.csv: train/cls_loss
-        models/dual_concat/results.csv: train/cls_loss
-        models/short_mga/results.csv: train/cls_loss
-        models/long_mga/results.csv: train/cls_loss
-        models/dual_mga/results.csv: train/cls_loss
-        models/dual_mga_uniform_pad/results.csv: train/cls_loss
-        models/dual_mga_oracle/results.csv: train/cls_loss
-        models/dual_mga_hull/results.csv: train/cls_loss
+        reports/metrics/curves/rgb.csv: train/cls_loss
+        reports/metrics/curves/dual_concat.csv: train/cls_loss
+        reports/metrics/curves/short_mga.csv: train/cls_loss
+        reports/metrics/curves/long_mga.csv: train/cls_loss
+        reports/metrics/curves/dual_mga.csv: train/cls_loss
+        reports/metrics/curves/dual_mga_uniform_pad.csv: train/cls_loss
+        reports/metrics/curves/dual_mga_oracle.csv: train/cls_loss
+        reports/metrics/curves/dual_mga_hull.csv: train/cls_loss
   - val_map50:
       template: linear
       title: "val mAP50 per validated epoch (every 5th and the last) (seed-0 runs)"
       x: epoch
       y:
-        models/rgb/results.csv: metrics/mAP50(B)
-        models/dual_concat/results.csv: metrics/mAP50(B)
-        models/short_mga/results.csv: metrics/mAP50(B)
-        models/long_mga/results.csv: metrics/mAP50(B)
-        models/dual_mga/results.csv: metrics/mAP50(B)
-        models/dual_mga_uniform_pad/results.csv: metrics/mAP50(B)
-        models/dual_mga_oracle/results.csv: metrics/mAP50(B)
-        models/dual_mga_hull/results.csv: metrics/mAP50(B)
+        reports/metrics/curves/rgb.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_concat.csv: metrics/mAP50(B)
+        reports/metrics/curves/short_mga.csv: metrics/mAP50(B)
+        reports/metrics/curves/long_mga.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga_uniform_pad.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga_oracle.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga_hull.csv: metrics/mAP50(B)
   - val_map50_95:
       template: linear
       title: "val mAP50-95 per validated epoch (seed-0 runs)"
       x: epoch
       y:
-        models/rgb/results.csv: metrics/mAP50-95(B)
-        models/dual_concat/results.csv: metrics/mAP50-95(B)
-        models/short_mga/results.csv: metrics/mAP50-95(B)
-        models/long_mga/results.csv: metrics/mAP50-95(B)
-        models/dual_mga/results.csv: metrics/mAP50-95(B)
-        models/dual_mga_uniform_pad/results.csv: metrics/mAP50-95(B)
-        models/dual_mga_oracle/results.csv: metrics/mAP50-95(B)
-        models/dual_mga_hull/results.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/rgb.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_concat.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/short_mga.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/long_mga.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga_uniform_pad.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga_oracle.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga_hull.csv: metrics/mAP50-95(B)

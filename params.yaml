@@ -99,7 +99,7 @@ train:
   warmup_epochs: 1.0
   lr0: 0.002
   device: cpu
-  cpu_threads: 0
+  cpu_threads: 1
   workers: 2
   close_mosaic: 5
   mosaic: 1.0

@@ -568,13 +568,18 @@ def split_images_dir(data_yaml: str | Path, split: str = "val") -> Path:
     return p if p.is_absolute() else root / p
 
 
-def run_val_images(models_dir: str | Path, run: str) -> list[Path]:
-    """A run's val images (its data.yaml), sorted by name: what evaluate scored and export checks parity on."""
-    folder = split_images_dir(run_data_yaml(models_dir, run), "val")
+def val_images(data_yaml: str | Path) -> list[Path]:
+    """The val images of a dataset yaml (a packed set's, or a run's copy of it), sorted by name."""
+    folder = split_images_dir(data_yaml, "val")
     files = sorted(folder.glob("*.png")) if folder.is_dir() else []
     if not files:
-        raise DataError(f"{folder}: no val images for {run!r}; rerun `dvc repro pack`")
+        raise DataError(f"{folder}: no val images (from {data_yaml}); rerun `dvc repro pack`")
     return files
+
+
+def run_val_images(models_dir: str | Path, run: str) -> list[Path]:
+    """A run's val images (its data.yaml), sorted by name: what evaluate scored and export checks parity on."""
+    return val_images(run_data_yaml(models_dir, run))
 
 
 def spread_pick(items: Sequence[Any], n: int) -> list[Any]:
@@ -672,6 +677,12 @@ def update_timing(timing_dir: str | Path, run: str, section: str, entries: dict)
     doc[section] = entries
     atomic_write_json(path, doc)
     return path
+
+
+def curves_path(metrics_dir: str | Path, run: str) -> Path:
+    """``<metrics_dir>/curves/<run>.csv``: evaluate's copy of the run's ultralytics ``results.csv`` (the training
+    curves), committed in git so that the figures and ``dvc plots show`` need no run folder."""
+    return Path(metrics_dir) / "curves" / f"{run}.csv"
 
 
 def pr_path(metrics_dir: str | Path, run: str) -> Path:

@@ -4,7 +4,7 @@
     python -m pipeline.evaluate --run dual_mga --online cascade   # the same model on the online masks' val set
 
 Reads ``<train.out_dir>/<run>/weights/<evaluate.weights>.pt`` (``last``: no selection; ``best``: chosen on val),
-the run's dataset yaml (``data.yaml``: channels and ``pad_fill``)
+the run's dataset yaml (``data.yaml``: channels and ``pad_fill``), its training curves (``results.csv``)
 and the motion state of every val box (stage motion_state), and writes (paths: :mod:`pipeline.contracts`)
 
 - ``<evaluate.metrics_dir>/<run>.json``: numbers only (keys :data:`METRIC_KEYS`, plus ``mga_attention`` for MGA
@@ -15,7 +15,9 @@ and the motion state of every val box (stage motion_state), and writes (paths: :
 - ``<evaluate.metrics_dir>/pr/<run>.json``: ``{"pr": [{"recall", "precision"}, ...]}``, the class-mean PR curve
   at IoU 0.5 on 101 recall points (a DVC plot);
 - ``<evaluate.metrics_dir>/detections/<run>.json``: the detections (conf >= ``evaluate.qualitative_conf``) on
-  ``evaluate.qualitative_frames`` val images spread evenly over the val set, for the figures stage.
+  ``evaluate.qualitative_frames`` val images spread evenly over the val set, for the figures stage;
+- ``<evaluate.metrics_dir>/curves/<run>.csv``: a copy of the run's ``results.csv``, in git, so that the figures
+  stage and ``dvc plots show`` draw the training curves on a machine whose DVC cache holds no run folder.
 
 Protocols
 - Primary numbers (``map50``, ``map50_95``, ``precision``, ``recall``): ultralytics' validator with the project's
@@ -140,9 +142,12 @@ def motion_states(cfg: Any, gts: Sequence[Any]) -> list[np.ndarray]:
     return out
 
 
-def _epochs_run(run_dir: Path) -> int:
-    res = run_dir / "results.csv"
-    return max(0, len(res.read_text().splitlines()) - 1) if res.is_file() else 0
+def read_curves(cfg: Any, run: str) -> str:
+    """The run's ultralytics ``results.csv`` (one row per epoch): its training curves, copied next to the metrics."""
+    res = contracts.run_dir(cfg.train.out_dir, run) / "results.csv"
+    if not res.is_file():
+        raise DataError(f"{res}: no training curves for {run!r}; run `dvc repro train@{run}`")
+    return res.read_text()
 
 
 def load(cfg: Any, variant: str) -> tuple[Any, Any, Path, dict[str, Any]]:
@@ -223,6 +228,7 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
         return run_online(cfg, variant, online)
     ev = cfg.evaluate
     v, model, data_yaml, data = load(cfg, variant)
+    curves = read_curves(cfg, variant)
     channels = int(v.channels)
     imgsz, device, batch = int(cfg.train.imgsz), str(cfg.train.device), int(cfg.train.batch)
     op = operating_point(cfg)
@@ -269,7 +275,7 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
            for m, k in (("map50", "ap50"), ("recall", "recall")) for sc in AGNOSTIC_SCOPES},
         "params": int(count_params(net)), "gflops": round(float(count_gflops(net, TABLE1_IMGSZ, channels)), 3),
         "gflops_imgsz": round(float(count_gflops(net, imgsz, channels)), 3),
-        "epochs_run": _epochs_run(contracts.run_dir(cfg.train.out_dir, variant)),
+        "epochs_run": max(0, len(curves.splitlines()) - 1),
         "val_images": len(val.predictions), "val_instances": int(sum(len(g.cls) for g in gts)),
     }
     if str(v.fusion) == "mga":
@@ -293,6 +299,7 @@ def run(cfg: Any, variant: str, online: str | None = None) -> dict[str, Any]:
     }
     d = ev.metrics_dir
     atomic_write_json(contracts.pr_path(d, variant), {"pr": pr_rows(val.px, val.prec_values)})
+    atomic_write_text(contracts.curves_path(d, variant), curves)
     atomic_write_json(contracts.detections_path(d, variant), qualitative(cfg, val.predictions))
     atomic_write_json(contracts.info_path(d, variant), info)
     atomic_write_json(contracts.metrics_path(d, variant), metrics)

@@ -9,8 +9,8 @@ Writes ``reports/figures/``:
   ``masks.kinds`` (the masks stage);
 - ``qualitative.png`` (Fig. 4): rgb vs dual_mga on the val frames evaluate chose (evenly spread, no
   cherry-picking), from the detections evaluate wrote: yellow = only ours, green = only baseline, white = both;
-- ``training_curves.png``: training loss and val mAP per epoch of every configured run (``results.csv``), with each
-  run's optimiser steps;
+- ``training_curves.png``: training loss and val mAP per epoch of every configured run (evaluate's copies of the
+  runs' ``results.csv``, :func:`pipeline.contracts.curves_path`), with each run's optimiser steps;
 - ``attention.png``: MGA's mean attention per level inside moving / static boxes and on the background.
 
 A figure whose inputs are missing is still written, with the reason in it.
@@ -186,8 +186,9 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
     if not frames:
         return placeholder(path, title, "missing: rgb and dual_mga detections are of different frames; "
                                         "run `dvc repro evaluate`")
-    try:
-        images = {p.stem: p for p in contracts.run_val_images(cfg.train.out_dir, "dual_mga")}
+    try:  # the packed set dual_mga was trained and scored on (its run folder need not be here)
+        packed = contracts.packed_dir(cfg.data.packed_dir, str(cfg.ablation.variants["dual_mga"].mask))
+        images = {p.stem: p for p in contracts.val_images(packed / "dataset.yaml")}
     except Exception as exc:  # noqa: BLE001  a figure never fails the stage
         return placeholder(path, title, f"missing: {exc}")
     conf, match_iou = float(cfg.evaluate.qualitative_conf), float(cfg.evaluate.qualitative_match_iou)
@@ -234,7 +235,7 @@ def figure_training(cfg: Any, path: Path, subtitle: str) -> Path:
     missing = []
     colours = {v: f"C{i % 10}" for i, v in enumerate(cfg.ablation.variants)}
     for name, r in cfg.ablation.runs.items():
-        cols = read_results_csv(contracts.run_dir(cfg.train.out_dir, name) / "results.csv")
+        cols = read_results_csv(contracts.curves_path(cfg.evaluate.metrics_dir, name))
         if "epoch" not in cols:
             missing.append(name)
             continue
@@ -253,7 +254,7 @@ def figure_training(cfg: Any, path: Path, subtitle: str) -> Path:
         ax.grid(alpha=0.3)
     if axes[1].get_lines():
         axes[1].legend(fontsize=6, ncol=2)
-    note = f"\nno results.csv for: {', '.join(missing)} (run `dvc repro train@<run>`)" if missing else ""
+    note = f"\nno training curves for: {', '.join(missing)} (run `dvc repro evaluate@<run>`)" if missing else ""
     fig.suptitle(f"Training curves (batch {cfg.train.batch}, nbs {cfg.train.nbs}) - {subtitle}{note}", fontsize=10)
     return _save(fig, path)
 

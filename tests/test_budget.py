@@ -21,7 +21,7 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     demo = _flat(OmegaConf.to_container(composed("experiment=demo"), resolve=True))
     budget = _flat(OmegaConf.to_container(composed("experiment=budget"), resolve=True))
     differ = {k for k in demo.keys() | budget.keys() if demo.get(k) != budget.get(k)}
-    assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.cpu_threads", "train.out_dir",
+    assert differ == {"profile", "ablation.runs", "train.epochs", "train.close_mosaic", "train.out_dir",
                       "train.timing_dir", "evaluate.metrics_dir", "evaluate.summary_dir", "export.latency_dir",
                       "evaluate.online_variants",  # only the budget's own MGA row
                       "evaluate.reference_metrics_dir"}  # its report shows the demo's same runs (1x) beside its own
@@ -29,7 +29,7 @@ def test_budget_is_the_demo_longer_in_its_own_folders():
     # 3x the optimiser steps: same data, batch and nbs, 3x the epochs (and the same share without mosaic)
     assert budget["train.epochs"] == 3 * demo["train.epochs"]
     assert budget["train.close_mosaic"] == 3 * demo["train.close_mosaic"]
-    assert budget["train.cpu_threads"] == 1  # two runs side by side (the faster schedule of the pair benchmark)
+    assert budget["train.cpu_threads"] == demo["train.cpu_threads"] == 1  # two runs side by side (the pair benchmark's faster schedule)
     # the key rows, 3 seeds each, paired to rgb by seed
     rows = {}
     for r, v in budget["ablation.runs"].items():
@@ -74,11 +74,14 @@ def test_default_repro_stays_within_its_step_budget_and_the_rows_add_only_runs()
         seeds.setdefault(v["variant"], set()).add(v["seed"])
     for name in ("rgb", "dual_mga", "dual_mga_hull", "dual_mga_oracle"):
         assert seeds[name] == {0, 1, 2, 3, 4}, name
-    # the rows composition: the demo's runs and more, nothing else trained differently; its summary apart
+    # the rows composition: the demo's runs and more, nothing else trained differently but the thread count its
+    # runs were made with (every core, before the demo moved to one thread per run); its summary apart
     rows = _flat(OmegaConf.to_container(composed("experiment=demo_rows"), resolve=True))
     flat = _flat(demo)
     differ = {k for k in flat.keys() | rows.keys() if flat.get(k) != rows.get(k)}
-    assert differ == {"ablation.runs", "train.out_dir", "evaluate.summary_dir", "evaluate.online_variants"}
+    assert differ == {"ablation.runs", "train.out_dir", "evaluate.summary_dir", "evaluate.online_variants",
+                      "train.cpu_threads"}
+    assert rows["train.cpu_threads"] == 0 and flat["train.cpu_threads"] == 1
     assert demo["ablation"]["runs"].items() <= rows["ablation.runs"].items()
     extra = [v for r, v in rows["ablation.runs"].items() if r not in demo["ablation"]["runs"]]
     assert all(seeds.get(v["variant"]) for v in extra)  # every variant has its seed 0 in the demo

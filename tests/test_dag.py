@@ -63,6 +63,8 @@ def test_smoke_dag_end_to_end(tmp_path):
         info = json.loads((repo / "reports/metrics/info" / f"{v}.json").read_text())
         assert info["profile"] == "smoke" and info["dataset"].startswith("synthetic")
         assert "map50_moving" in metrics and "map50_static" in metrics
+        curves = repo / "reports/metrics/curves" / f"{v}.csv"  # the training curves, in git beside the metrics
+        assert curves.read_text() == (repo / "models" / v / "results.csv").read_text(), v
     summary = json.loads((repo / "reports/metrics/summary.json").read_text())
     assert set(summary) == {r["variant"] for r in params["ablation"]["runs"].values()}  # every variant with a run
     assert summary["dual_mga"]["seeds"] == [0, 1] and summary["dual_mga"]["delta_map50_vs_rgb"]["n"] == 2

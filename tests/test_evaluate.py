@@ -9,6 +9,7 @@ import pytest
 
 from fixtures.tiny import make_tiny_dataset, tiny_cfg
 from pipeline import contracts
+from pipeline.config import DataError
 from pipeline.evaluate import METRIC_KEYS, main
 
 
@@ -61,7 +62,7 @@ def _check_metrics(cfg, m: dict, variant: str) -> dict:
 
 
 def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
-    """One real epoch of dual_mga, the online-mask val set, then the stage: metrics, info, PR, detections."""
+    """One real epoch of dual_mga, the online-mask val set, then the stage: metrics, info, PR, curves, detections."""
     from pipeline.evaluate import run
     from pipeline.frontend_config import online_kinds
     from pipeline.online_masks import run as online_masks
@@ -104,6 +105,12 @@ def test_evaluate_stage_end_to_end(tmp_path, smoke_cfg):
     pr = json.loads(contracts.pr_path(d, "dual_mga").read_text())["pr"]
     assert len(pr) == 101 and set(pr[0]) == {"recall", "precision"}
     assert all(math.isfinite(r["precision"]) for r in pr)
+    # the training curves, copied next to the metrics (in git: the figures need no run folder)
+    res = contracts.run_dir(cfg.train.out_dir, "dual_mga") / "results.csv"
+    assert contracts.curves_path(d, "dual_mga").read_text() == res.read_text()
+    res.unlink()  # a run folder without its curves is one error naming the file and the stage to run
+    with pytest.raises(DataError, match=r"results\.csv.*dvc repro train@dual_mga"):
+        run(cfg, "dual_mga")
     q = json.loads(contracts.detections_path(d, "dual_mga").read_text())
     assert len(q["images"]) == cfg.evaluate.qualitative_frames and q["conf"] == cfg.evaluate.qualitative_conf
     assert all(min(c for c in im["conf"]) >= q["conf"] for im in q["images"] if im["conf"])

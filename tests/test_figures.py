@@ -3,6 +3,7 @@ qualitative figure draws evaluate's detections in the three colours."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -60,6 +61,7 @@ def test_mask_figure_and_qualitative_figure_with_real_models(tmp_path, smoke_cfg
     for v in ("rgb", "dual_mga"):
         train(cfg, v)
         evaluate(cfg, v)
+    shutil.rmtree(cfg.train.out_dir)  # as on a fresh clone: the figures read what evaluate wrote and the packed set
     out = tmp_path / "figures"
     run(cfg, out_dir=out)
     _figures_parse(out)
@@ -75,10 +77,6 @@ def test_qualitative_figure_draws_the_three_colours(tmp_path, smoke_cfg):
 
     make_tiny_dataset(tmp_path, imgsz=64)
     cfg = tiny_cfg(smoke_cfg, tmp_path)
-    run_dir = contracts.run_dir(cfg.train.out_dir, "dual_mga")
-    run_dir.mkdir(parents=True)
-    contracts.run_data_yaml(cfg.train.out_dir, "dual_mga").write_text(
-        f"val: {tmp_path / 'packed/dual/images/val'}\nchannels: 4\n")
     name = sorted(p.stem for p in (tmp_path / "packed/dual/images/val").glob("*.png"))[3]
     boxes = {"rgb": [[2, 2, 20, 20], [40, 2, 60, 20]], "dual_mga": [[2, 2, 20, 21], [2, 30, 20, 46]]}
     for v, b in boxes.items():
@@ -95,14 +93,15 @@ def test_qualitative_figure_draws_the_three_colours(tmp_path, smoke_cfg):
 
 
 def test_training_curves_skip_epochs_without_validation(tmp_path, smoke_cfg, monkeypatch):
-    """train.val_every > 1 leaves NaN val columns in results.csv: the val curves join the validated epochs."""
+    """train.val_every > 1 leaves NaN val columns in results.csv (and its copy evaluate keeps): the val curves join
+    the validated epochs."""
     import matplotlib.axes
 
     from pipeline.figures import figure_training
 
-    run_dir = contracts.run_dir(smoke_cfg.train.out_dir, "rgb")
-    run_dir.mkdir(parents=True)
-    (run_dir / "results.csv").write_text(
+    curves = contracts.curves_path(smoke_cfg.evaluate.metrics_dir, "rgb")
+    curves.parent.mkdir(parents=True)
+    curves.write_text(
         "epoch,time,train/box_loss,train/cls_loss,train/dfl_loss,metrics/mAP50(B),metrics/mAP50-95(B),optimizer_steps\n"
         + "".join(f"{e},nan,1,1,1,{'nan' if e % 2 else 0.1 * e},{'nan' if e % 2 else 0.05 * e},{e}\n"
                   for e in range(1, 6)))

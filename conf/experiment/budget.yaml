@@ -13,7 +13,6 @@ profile: budget                # (str) profile name, written into every info fil
 train:                         # (dict) the demo's schedule, longer
   epochs: 60                   # (int) 3x the demo's 20 epochs (a test keeps the ratio when the demo's changes)
   close_mosaic: 15             # (int) 3x the demo's 5: the same share of the schedule without mosaic
-  cpu_threads: 1               # (int) one torch thread per run, two runs side by side on 2 cores (faster than one 2-thread run after another: reports/bench/pair.md); every run of the profile alike, so its paired differences compare like with like
   out_dir: models_budget       # (str) run directories outside the demo's models/ (its figures stage reads all of models/)
   timing_dir: reports/budget/timing  # (str) the budget runs' seconds and step floors
 track:                         # (dict) the demo's tracking window (the budget commands do not track)

@@ -9,6 +9,7 @@ defaults:
   - override /ablation: demo_rows
 
 train:                         # (dict) the demo's schedule
+  cpu_threads: 0               # (int) the schedule these sixteen runs were made with (every core, one run after another), before the demo moved to one thread per run; the thread count is part of a run (README, "Runs beyond the demo's step cap")
   out_dir: models_rows         # (str) run directories outside the demo's models/ (the demo's figures stage reads models/)
 evaluate:                      # (dict) the demo's run files, a summary of its own
   summary_dir: reports/demo_rows  # (str) summary.json and map50.json of every run listed (the demo's and these)
