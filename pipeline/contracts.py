@@ -455,8 +455,14 @@ def dataset_yaml_text(splits: Iterable[str], channels: int = 4, fill: Sequence[i
     return header + yaml.safe_dump(doc, sort_keys=False)
 
 
+def packed_yaml(packed: str | Path) -> Path:
+    """``<packed>/dataset.yaml``: a packed set's ultralytics dataset yaml (written last: while it is missing the
+    set is incomplete)."""
+    return Path(packed) / "dataset.yaml"
+
+
 def write_dataset_yaml(packed: str | Path, splits: Iterable[str], channels: int = 4) -> Path:
-    path = Path(packed) / "dataset.yaml"
+    path = packed_yaml(packed)
     atomic_write_text(path, dataset_yaml_text(splits, channels))
     return path
 

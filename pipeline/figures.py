@@ -188,7 +188,7 @@ def figure_qualitative(cfg: Any, path: Path, subtitle: str) -> Path:
                                         "run `dvc repro evaluate`")
     try:  # the packed set dual_mga was trained and scored on (its run folder need not be here)
         packed = contracts.packed_dir(cfg.data.packed_dir, str(cfg.ablation.variants["dual_mga"].mask))
-        images = {p.stem: p for p in contracts.val_images(packed / "dataset.yaml")}
+        images = {p.stem: p for p in contracts.val_images(contracts.packed_yaml(packed))}
     except Exception as exc:  # noqa: BLE001  a figure never fails the stage
         return placeholder(path, title, f"missing: {exc}")
     conf, match_iou = float(cfg.evaluate.qualitative_conf), float(cfg.evaluate.qualitative_match_iou)

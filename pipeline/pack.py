@@ -163,7 +163,7 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
     if old and not done:
         log.info("pack parameters changed (%s -> %s): repacking every frame", old.get("params"), params)
     # The yaml is written last: while it is missing the folder is visibly incomplete.
-    (out / "dataset.yaml").unlink(missing_ok=True)
+    contracts.packed_yaml(out).unlink(missing_ok=True)
 
     items = [it for split in splits for it in items_of(cfg, split, kind, root)]
     if not items:
@@ -207,8 +207,7 @@ def pack(cfg: DictConfig, kind: str, out_root: str | Path | None = None, root: s
     n_pruned = _prune(out, keep)
     if n_pruned:
         log.info("pruned %d stale files under %s", n_pruned, out)
-    contracts.write_dataset_yaml(out, splits)
-    log.info("pack@%s: wrote %s", kind, out / "dataset.yaml")
+    log.info("pack@%s: wrote %s", kind, contracts.write_dataset_yaml(out, splits))
     return out
 
 

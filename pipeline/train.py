@@ -58,7 +58,7 @@ def dataset_fingerprint(root: Path) -> str:
     Used only to refuse resuming a run on data that changed; sizes (not mtimes) so that a DVC checkout of the same
     data does not count as a change.
     """
-    h = hashlib.sha256((root / "dataset.yaml").read_bytes())
+    h = hashlib.sha256(contracts.packed_yaml(root).read_bytes())
     for sub in ("images", "labels"):
         for p in sorted((root / sub).rglob("*")):
             if p.is_file():
@@ -106,7 +106,7 @@ def write_data_yaml(run_dir: Path, packed: Path, channels: int, pad_fill: Sequen
     any CWD). ``label_cache_dir: .`` keeps ultralytics' label cache in the run directory instead of inside the
     packed dataset (a DVC output of ``pack`` that must not change after it ran).
     """
-    src = OmegaConf.to_container(OmegaConf.load(packed / "dataset.yaml"), resolve=True)
+    src = OmegaConf.to_container(OmegaConf.load(contracts.packed_yaml(packed)), resolve=True)
     assert isinstance(src, dict)
     doc: dict[str, Any] = {}
     for split in ("train", "val", "test"):
@@ -208,9 +208,9 @@ def train(
         raise ConfigError(f"ablation.variants.{run_spec(cfg, name).variant_name}: no `mask` (short | long | dual)")
     packed_label = contracts.packed_dir(cfg.data.packed_dir if packed_dir is None else packed_dir, str(mask)).as_posix()
     packed = Path(packed_label).resolve()
-    if not (packed / "dataset.yaml").is_file():
+    if not contracts.packed_yaml(packed).is_file():
         raise DataError(
-            f"{packed / 'dataset.yaml'}: packed dataset for mask {mask!r} missing; "
+            f"{contracts.packed_yaml(packed)}: packed dataset for mask {mask!r} missing; "
             f"run `dvc repro pack@{mask}` (or `python -m pipeline.pack --kind {mask}`)"
         )
     record = run_record(cfg, name, packed, packed_label)

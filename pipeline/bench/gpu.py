@@ -375,14 +375,14 @@ class Check:
         from omegaconf import OmegaConf
 
         from pipeline.config import run_spec
-        from pipeline.contracts import pad_fill, run_data_yaml
+        from pipeline.contracts import packed_yaml, pad_fill, run_data_yaml
         from pipeline.io import atomic_write_text
 
         v = OmegaConf.to_container(run_spec(self.cfg, name).variant, resolve=True)
         assert isinstance(v, dict)
         v.pop("export", None)
         packed = Path(self.state["packed"][imgsz]).resolve()
-        src = yaml.safe_load((packed / "dataset.yaml").read_text())
+        src = yaml.safe_load(packed_yaml(packed).read_text())
         # the run's dataset yaml as pipeline.train writes it (docs/contracts.md): the packed splits, the variant's
         # channels and pad_fill, ultralytics' label cache in the run directory
         doc = {"train": str(packed / src["train"]), "val": str(packed / src["val"]), "names": src["names"],
