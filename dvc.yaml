@@ -732,9 +732,11 @@ plots:
 
 # The training curves, one chart per metric, every variant's seed-0 run overlaid (the legend names each run's file:
 # reports/metrics/curves/<run>.csv, evaluate's copy of models/<run>/results.csv, in git). `dvc plots show` renders
-# them offline (reports/figures has the same as PNG).
+# them offline (reports/figures has the same as PNG). `template: runs` is .dvc/plots/runs.json, DVC's `linear`
+# template coloured by file: one colour and legend entry per run (DVC's own colours by git revision and tells the
+# files apart by dash pattern, of which it has 7, so a chart of 10 runs drew 3 pairs alike).
   - train_box_loss:
-      template: linear
+      template: runs
       title: "training box loss per epoch (seed-0 runs)"
       x: epoch
       y:
@@ -746,8 +748,10 @@ plots:
         reports/metrics/curves/dual_mga_uniform_pad.csv: train/box_loss
         reports/metrics/curves/dual_mga_oracle.csv: train/box_loss
         reports/metrics/curves/dual_mga_hull.csv: train/box_loss
+        reports/metrics/curves/dual_mga_oracle_md30.csv: train/box_loss
+        reports/metrics/curves/dual_mga_hull_md30.csv: train/box_loss
   - train_cls_loss:
-      template: linear
+      template: runs
       title: "training classification loss per epoch (seed-0 runs)"
       x: epoch
       y:
@@ -759,8 +763,10 @@ plots:
         reports/metrics/curves/dual_mga_uniform_pad.csv: train/cls_loss
         reports/metrics/curves/dual_mga_oracle.csv: train/cls_loss
         reports/metrics/curves/dual_mga_hull.csv: train/cls_loss
+        reports/metrics/curves/dual_mga_oracle_md30.csv: train/cls_loss
+        reports/metrics/curves/dual_mga_hull_md30.csv: train/cls_loss
   - val_map50:
-      template: linear
+      template: runs
       title: "val mAP50 per validated epoch (every 5th and the last) (seed-0 runs)"
       x: epoch
       y:
@@ -772,8 +778,10 @@ plots:
         reports/metrics/curves/dual_mga_uniform_pad.csv: metrics/mAP50(B)
         reports/metrics/curves/dual_mga_oracle.csv: metrics/mAP50(B)
         reports/metrics/curves/dual_mga_hull.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga_oracle_md30.csv: metrics/mAP50(B)
+        reports/metrics/curves/dual_mga_hull_md30.csv: metrics/mAP50(B)
   - val_map50_95:
-      template: linear
+      template: runs
       title: "val mAP50-95 per validated epoch (seed-0 runs)"
       x: epoch
       y:
@@ -785,3 +793,5 @@ plots:
         reports/metrics/curves/dual_mga_uniform_pad.csv: metrics/mAP50-95(B)
         reports/metrics/curves/dual_mga_oracle.csv: metrics/mAP50-95(B)
         reports/metrics/curves/dual_mga_hull.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga_oracle_md30.csv: metrics/mAP50-95(B)
+        reports/metrics/curves/dual_mga_hull_md30.csv: metrics/mAP50-95(B)

@@ -112,3 +112,26 @@ def test_training_curves_skip_epochs_without_validation(tmp_path, smoke_cfg, mon
     figure_training(smoke_cfg, tmp_path / "curves.png", "test")
     assert plotted[1] == ([2.0, 4.0], [0.2, 0.4])  # val mAP50: epochs 2 and 4 only (5 is not validated here)
     assert len(plotted[0][0]) == 5  # the train loss of every epoch
+
+
+def test_dvc_training_curve_charts_name_every_seed0_run():
+    """`dvc plots show`'s training charts: one chart per metric, each overlaying every variant's seed-0 curves file,
+    one colour and legend entry per run (the `runs` template), drawn from the curves committed in git."""
+    import subprocess
+
+    import yaml
+
+    repo = Path(__file__).resolve().parents[1]
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    seed0 = {r for r, spec in params["ablation"]["runs"].items() if int(spec.get("seed", 0)) == 0}
+    plots = {k: v for p in yaml.safe_load((repo / "dvc.yaml").read_text())["plots"] for k, v in p.items()}
+    curves = {k: v for k, v in plots.items() if any("/curves/" in f for f in v["y"])}
+    assert len(curves) == 4 and all(v["template"] == "runs" for v in curves.values()), curves
+    want = {str(contracts.curves_path(params["evaluate"]["metrics_dir"], r)) for r in seed0}
+    assert all(set(v["y"]) == want for v in curves.values()), (want, curves)
+    out = subprocess.run(["dvc", "plots", "show", "--json", *curves], cwd=repo, capture_output=True, text=True,
+                         timeout=300, check=True).stdout
+    for name, (chart,) in json.loads(out)["data"].items():
+        spec = chart["content"]
+        assert spec["encoding"]["color"]["field"] == "filename" and "strokeDash" not in spec["encoding"], name
+        assert {v["filename"] for v in spec["data"]["values"]} == {Path(f).name for f in want}, name
