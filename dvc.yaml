@@ -670,7 +670,6 @@ stages:
       - train.lr0
       - train.nbs
       - train.optimizer
-      - train.out_dir
       - train.warmup_epochs
     outs:  # the val ms per image, the hardware and the latency, front-end and tracker ms come from the timing records
       # (train.timing_dir) and the latency stage's files, read for display only and not a dependency: a rerun on

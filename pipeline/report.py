@@ -328,23 +328,32 @@ def table_attention(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
     return _table(header, rows) if rows else "*no MGA variant evaluated*"
 
 
-def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]) -> str:
-    """Seeds, epochs and optimiser steps of every run (results.csv's ``optimizer_steps``)."""
+def _epochs_and_steps(cfg: Any, run: str) -> tuple[str, str]:
+    """A run's epochs and optimiser steps, from its training curves in git (evaluate's copy of ``results.csv``), or
+    from its timing record where the curves are not committed (runs evaluated before evaluate copied them); "–"
+    where neither is there. Neither needs the run folder, so a report rebuilds on a clone without models."""
     from pipeline.results import read_results_csv
 
+    cols = read_results_csv(contracts.curves_path(cfg.evaluate.metrics_dir, run))
+    if cols:
+        steps = cols.get("optimizer_steps")
+        return str(len(cols.get("epoch", []))), str(int(steps[-1])) if steps is not None and len(steps) else "–"
+    t = timing_section(cfg, run, "train", "epochs and steps")
+    return (str(len(t["epoch_seconds"])) if t.get("epoch_seconds") else "–",
+            str(int(t["optimizer_steps"])) if t.get("optimizer_steps") else "–")
+
+
+def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]) -> str:
+    """Seeds, epochs and optimiser steps of every run (of its seed-0 run: :func:`_epochs_and_steps`)."""
     header = ["variant", "runs (training seeds)", "epochs run", "optimiser steps (seed-0 run)", "batch", "nbs"]
     rows = []
     for name in names:
         e = entries.get(name)
         if e is None or not e.runs:
             continue
-        cols = read_results_csv(contracts.run_dir(cfg.train.out_dir, e.runs[0]) / "results.csv")
-        steps = cols.get("optimizer_steps")
         seeds = (e.summary or {}).get("seeds")
         rows.append([_name(name, e), ", ".join(e.runs) + (f" ({', '.join(map(str, seeds))})" if seeds else ""),
-                     str(len(cols.get("epoch", []))) if cols else "–",
-                     str(int(steps[-1])) if steps is not None and len(steps) else "–", str(cfg.train.batch),
-                     str(cfg.train.nbs)])
+                     *_epochs_and_steps(cfg, e.runs[0]), str(cfg.train.batch), str(cfg.train.nbs)])
     return _table(header, rows)
 
 

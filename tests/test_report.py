@@ -272,3 +272,21 @@ def test_reference_table_pairs_the_same_seeds_in_another_profiles_metrics(tmp_pa
     contracts.info_path(ref, "dual_mga_s1").write_text(json.dumps({"variant": "rgb"}))
     md = run(cfg, out_dir=tmp_path)["tables"].read_text()
     assert "dual_mga_s1.json is of variant `rgb`, not `dual_mga`" in md
+
+
+def test_schedule_reads_the_curves_in_git_then_the_timing_record_never_the_run_folder(tmp_path, smoke_cfg):
+    """The training-schedule table rebuilds on a clone without run folders: epochs and steps from the run's curves
+    copy (evaluate's), else from its timing record (runs evaluated before the copy existed), else "–"."""
+    from pipeline.report import _epochs_and_steps
+
+    cfg = smoke_cfg
+    curves = contracts.curves_path(cfg.evaluate.metrics_dir, "rgb")
+    curves.parent.mkdir(parents=True, exist_ok=True)
+    curves.write_text("epoch,train/box_loss,optimizer_steps\n1,3.0,23\n2,2.5,46\n3,2.2,69\n")
+    contracts.update_timing(cfg.train.timing_dir, "rgb", "train", {"epoch_seconds": {"1": 1.0}, "optimizer_steps": 5})
+    assert _epochs_and_steps(cfg, "rgb") == ("3", "69")  # the curves win over the timing record
+    contracts.update_timing(cfg.train.timing_dir, "dual_mga", "train",
+                            {"epoch_seconds": {str(i): float(i) for i in range(1, 61)}, "optimizer_steps": 1380})
+    assert _epochs_and_steps(cfg, "dual_mga") == ("60", "1380")  # no curves copy: the timing record
+    assert _epochs_and_steps(cfg, "short_mga") == ("–", "–")  # neither
+    assert not contracts.run_dir(cfg.train.out_dir, "rgb").exists()  # no run folder was needed
