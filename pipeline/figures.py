@@ -27,7 +27,8 @@ import numpy as np
 from pipeline import contracts
 from pipeline.config import run_stage
 from pipeline.io import atomic_write_bytes
-from pipeline.results import Entry, load_entries, read_results_csv, run_context, subtitle
+from pipeline.results import (Entry, final_optimizer_steps, load_entries, read_results_csv, run_context,
+                              subtitle)
 from pipeline.scoring import greedy_match
 
 log = logging.getLogger("pipeline.figures")
@@ -241,8 +242,8 @@ def figure_training(cfg: Any, path: Path, subtitle: str) -> Path:
             continue
         ep = cols["epoch"]
         loss = sum(cols[k] for k in ("train/box_loss", "train/cls_loss", "train/dfl_loss") if k in cols)
-        steps = cols.get("optimizer_steps")
-        label = f"{name} ({int(steps[-1])} steps)" if steps is not None and len(steps) else name
+        steps = final_optimizer_steps(cols)
+        label = f"{name} ({steps} steps)" if steps is not None else name
         style = "-" if int(r.seed) == 0 else ":"  # seed-0 runs solid, the other seeds dotted
         for ax, y in zip(axes, [loss, cols.get("metrics/mAP50(B)"), cols.get("metrics/mAP50-95(B)")]):
             if y is not None and not np.isscalar(y):

@@ -328,23 +328,20 @@ def table_attention(entries: Mapping[str, Entry], names: Sequence[str]) -> str:
     return _table(header, rows) if rows else "*no MGA variant evaluated*"
 
 
-def _epochs_and_steps(cfg: Any, run: str) -> tuple[str, str]:
-    """A run's epochs and optimiser steps, from its training curves in git (evaluate's copy of ``results.csv``), or
-    from its timing record where the curves are not committed (runs evaluated before evaluate copied them); "–"
-    where neither is there. Neither needs the run folder, so a report rebuilds on a clone without models."""
-    from pipeline.results import read_results_csv
+def _optimizer_steps(cfg: Any, run: str) -> str:
+    """A run's optimiser steps, from its training curves in git (evaluate's copy of ``results.csv``), or from its
+    timing record where the curves are not committed (runs evaluated before evaluate copied them); "–" where neither
+    is there. Neither needs the run folder, so a report rebuilds on a clone without models."""
+    from pipeline.results import final_optimizer_steps, read_results_csv
 
-    cols = read_results_csv(contracts.curves_path(cfg.evaluate.metrics_dir, run))
-    if cols:
-        steps = cols.get("optimizer_steps")
-        return str(len(cols.get("epoch", []))), str(int(steps[-1])) if steps is not None and len(steps) else "–"
-    t = timing_section(cfg, run, "train", "epochs and steps")
-    return (str(len(t["epoch_seconds"])) if t.get("epoch_seconds") else "–",
-            str(int(t["optimizer_steps"])) if t.get("optimizer_steps") else "–")
+    steps = final_optimizer_steps(read_results_csv(contracts.curves_path(cfg.evaluate.metrics_dir, run)))
+    if steps is None:
+        steps = timing_section(cfg, run, "train", "optimiser steps").get("optimizer_steps")
+    return str(int(steps)) if steps else "–"
 
 
 def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str]) -> str:
-    """Seeds, epochs and optimiser steps of every run (of its seed-0 run: :func:`_epochs_and_steps`)."""
+    """Seeds, epochs (evaluate's ``epochs_run``) and optimiser steps (:func:`_optimizer_steps`) of the seed-0 run."""
     header = ["variant", "runs (training seeds)", "epochs run", "optimiser steps (seed-0 run)", "batch", "nbs"]
     rows = []
     for name in names:
@@ -352,8 +349,10 @@ def table_schedule(cfg: Any, entries: Mapping[str, Entry], names: Sequence[str])
         if e is None or not e.runs:
             continue
         seeds = (e.summary or {}).get("seeds")
+        epochs = (e.metrics or {}).get("epochs_run")
         rows.append([_name(name, e), ", ".join(e.runs) + (f" ({', '.join(map(str, seeds))})" if seeds else ""),
-                     *_epochs_and_steps(cfg, e.runs[0]), str(cfg.train.batch), str(cfg.train.nbs)])
+                     str(int(epochs)) if epochs is not None else "–", _optimizer_steps(cfg, e.runs[0]),
+                     str(cfg.train.batch), str(cfg.train.nbs)])
     return _table(header, rows)
 
 

@@ -236,6 +236,13 @@ def read_results_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 
+def final_optimizer_steps(cols: Mapping[str, np.ndarray]) -> int | None:
+    """The optimiser steps a run made: the last value of its ``results.csv``'s cumulative ``optimizer_steps`` column
+    (:func:`read_results_csv`'s columns); None without that column."""
+    steps = cols.get("optimizer_steps")
+    return int(steps[-1]) if steps is not None and len(steps) else None
+
+
 def run_context(cfg: Any, entries: Mapping[str, Entry]) -> dict[str, str]:
     """Dataset, profile, epochs, image size and hardware of this run (hardware as recorded by evaluate)."""
     hw = sorted({str(e.metrics.get("hardware")) for e in entries.values() if e.ok and e.metrics.get("hardware")})

@@ -275,18 +275,23 @@ def test_reference_table_pairs_the_same_seeds_in_another_profiles_metrics(tmp_pa
 
 
 def test_schedule_reads_the_curves_in_git_then_the_timing_record_never_the_run_folder(tmp_path, smoke_cfg):
-    """The training-schedule table rebuilds on a clone without run folders: epochs and steps from the run's curves
-    copy (evaluate's), else from its timing record (runs evaluated before the copy existed), else "–"."""
-    from pipeline.report import _epochs_and_steps
+    """The training-schedule table rebuilds on a clone without run folders: epochs from the run's metrics
+    (evaluate's ``epochs_run``), optimiser steps from its curves copy (evaluate's), else from its timing record (runs
+    evaluated before the copy existed), else "–"."""
+    from pipeline.report import _optimizer_steps
 
     cfg = smoke_cfg
     curves = contracts.curves_path(cfg.evaluate.metrics_dir, "rgb")
     curves.parent.mkdir(parents=True, exist_ok=True)
     curves.write_text("epoch,train/box_loss,optimizer_steps\n1,3.0,23\n2,2.5,46\n3,2.2,69\n")
     contracts.update_timing(cfg.train.timing_dir, "rgb", "train", {"epoch_seconds": {"1": 1.0}, "optimizer_steps": 5})
-    assert _epochs_and_steps(cfg, "rgb") == ("3", "69")  # the curves win over the timing record
+    assert _optimizer_steps(cfg, "rgb") == "69"  # the curves win over the timing record
     contracts.update_timing(cfg.train.timing_dir, "dual_mga", "train",
-                            {"epoch_seconds": {str(i): float(i) for i in range(1, 61)}, "optimizer_steps": 1380})
-    assert _epochs_and_steps(cfg, "dual_mga") == ("60", "1380")  # no curves copy: the timing record
-    assert _epochs_and_steps(cfg, "short_mga") == ("–", "–")  # neither
+                            {"epoch_seconds": {"1": 1.0}, "optimizer_steps": 1380})  # epochs: the metrics' 60
+    assert _optimizer_steps(cfg, "dual_mga") == "1380"  # no curves copy: the timing record
+    assert _optimizer_steps(cfg, "short_mga") == "–"  # neither
+    write_metrics(cfg, {"rgb": fake_metrics("rgb", 0.30, epochs_run=3),
+                        "dual_mga": fake_metrics("dual_mga", 0.35, epochs_run=60)})
+    md = (run(cfg, out_dir=tmp_path / "reports")["tables"]).read_text()
+    assert "| `rgb` | rgb, rgb_s1 | 3 | 69 |" in md and "| `dual_mga` | dual_mga, dual_mga_s1 | 60 | 1380 |" in md, md
     assert not contracts.run_dir(cfg.train.out_dir, "rgb").exists()  # no run folder was needed
